@@ -1,0 +1,246 @@
+"""The `jaxdem` command line (an edge: it imports the core, never the reverse).
+
+`jaxdem impact --v0 0.5 --json` prints one JSON object on stdout and nothing else. Every bad
+input is refused with one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from ._params import PARAM_NAMES, UNITS
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+class UserError(Exception):
+    """A bad input: printed as one line, exit status 2."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Shared parameter flags.
+
+_FLAGS = {
+    "youngs_modulus": "Young's modulus E",
+    "poisson_ratio": "Poisson ratio nu",
+    "density": "density rho",
+    "r_eff": "effective radius R_eff = R1 R2/(R1+R2)",
+    "mass_factor": "m_eff / (4/3 pi rho R_eff^3): 4 equal spheres, 1 sphere on a wall",
+    "adhesion_force": "adhesion force F_h0 (<= 0)",
+    "separation": "separation range |a_F0| (> 0)",
+    "yield_strength": "micro-yield strength p_f",
+    "kappa_p": "plastic repulsion coefficient kappa_p",
+    "kappa_a": "elastic-plastic area coefficient kappa_A",
+    "alpha_d": "Tsuji damping factor alpha_d",
+}
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """The material, parameter and model flags shared by the subcommands (SI units)."""
+    parser.add_argument(
+        "--material",
+        choices=["limestone"],
+        default="limestone",
+        help="parameter preset (MODEL.md section 7)",
+    )
+    for name in PARAM_NAMES:
+        parser.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=_float,
+            default=None,
+            metavar="X",
+            help=f"{_FLAGS[name]} ({UNITS[name]})",
+        )
+    parser.add_argument(
+        "--model",
+        choices=["elastic", "elastic-plastic"],
+        default="elastic-plastic",
+        help="contact model (default elastic-plastic)",
+    )
+    parser.add_argument(
+        "--yield-law",
+        choices=["continuous", "printed"],
+        default="continuous",
+        help="force beyond yield: continuous (default) or eq. 13 as printed",
+    )
+    parser.add_argument(
+        "--damping-overlap",
+        choices=["elastic", "total"],
+        default="elastic",
+        help="damping on the elastic overlap (default) or on h (eq. 7 printed)",
+    )
+    parser.add_argument(
+        "--steps-per-contact",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Gear steps per Hertz contact time",
+    )
+
+
+def params_from_args(args: argparse.Namespace):
+    """The `Params` of the preset with every flag given on the command line overriding it."""
+    from ._params import limestone
+
+    overrides = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n) is not None}
+    return limestone(**overrides)
+
+
+def model_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of `impact` that the model flags set."""
+    from ._impact import DEFAULT_STEPS_PER_CONTACT
+
+    steps = (
+        args.steps_per_contact
+        if args.steps_per_contact is not None
+        else (DEFAULT_STEPS_PER_CONTACT)
+    )
+    return dict(
+        model=args.model,
+        yield_law=args.yield_law,
+        damping_overlap=args.damping_overlap,
+        steps_per_contact=steps,
+    )
+
+
+def params_dict(params) -> dict[str, float]:
+    return {n: float(getattr(params, n)) for n in PARAM_NAMES}
+
+
+def json_number(x: Any) -> Any:
+    """JSON has no NaN or inf: they become null."""
+    if isinstance(x, bool):
+        return x
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def print_json(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# jaxdem impact
+
+
+def _add_impact(sub) -> None:
+    p = sub.add_parser(
+        "impact",
+        help="simulate one normal impact",
+        description="Simulate one normal impact of two adhesive particles.",
+    )
+    p.add_argument(
+        "--v0",
+        type=_float,
+        required=True,
+        metavar="V",
+        help="impact velocity at the edge of the attraction range (m/s, > 0)",
+    )
+    add_model_arguments(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        default=None,
+        help="draw the force-displacement loop and h(t) to this file",
+    )
+    p.set_defaults(run=_run_impact)
+
+
+def _run_impact(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._impact import OUTCOME_FIELDS, STATUS_NAMES, impact
+    from ._params import check_velocity
+
+    params = params_from_args(args)
+    check_velocity(args.v0)
+    options = model_options(args)
+    if args.plot is not None and not args.plot.lower().endswith(".png"):
+        raise UserError(f"--plot must name a .png file, got {args.plot!r}")
+    out = impact(params, args.v0, trajectory=args.plot is not None, **options)
+    status = STATUS_NAMES[int(np.asarray(out.status))]
+    result = {"status": status}
+    for name in OUTCOME_FIELDS:
+        value = np.asarray(getattr(out, name))
+        result[name] = bool(value) if value.dtype == bool else json_number(value)
+    result["energy_final"] = json_number(out.energy_final)
+    result["n_steps"] = int(out.n_steps)
+    if args.plot is not None:
+        from ._plotting import plot_impact, save_figure
+
+        title = f"{options['model']}, v0 = {args.v0:g} m/s, alpha_d = {float(params.alpha_d):g}"
+        save_figure(plot_impact(out, title=title), args.plot)
+    if args.json:
+        print_json({**result, "v0": args.v0, **options, "params": params_dict(params)})
+        return 0
+    e = result["restitution"]
+    print(
+        f"{options['model']} impact at v0 = {args.v0:g} m/s, R_eff = {float(params.r_eff):g} m, "
+        f"alpha_d = {float(params.alpha_d):g}"
+    )
+    print(f"  outcome            {status}")
+    print(f"  restitution e      {'undecided' if e is None else f'{e:.6f}'}")
+    print(f"  max overlap        {result['max_overlap']:.4e} m")
+    print(
+        f"  h_A                {result['detachment_overlap']:.4e} m  (yielded: {result['yielded']})"
+    )
+    print(f"  contact time       {result['contact_time']:.4e} s")
+    print(
+        f"  energy: damping    {result['energy_damping']:.4e} J, "
+        f"hysteresis {result['energy_plastic']:.4e} J"
+    )
+    if args.plot is not None:
+        print(f"  plot               {args.plot}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------
+
+#: Subcommands: each adds its parser with `add(subparsers)` and sets `run`.
+COMMANDS: list[Callable[[Any], None]] = [_add_impact]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="jaxdem", description=__doc__.splitlines()[0])
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"jaxdem {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (ValueError, TypeError, UserError) as err:
+        msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+        sys.stderr.write(f"jaxdem {args.command}: error: {msg}\n")
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,296 @@
+r"""The parameters of one binary contact, as a pytree of arrays, and the derived constants.
+
+Every physical field of `Params` is an array, so any of them can be `vmap`ped over or
+differentiated. All values are SI. Validation (`check_params`) runs on concrete values only:
+traced values pass through, so `jax.grad(lambda a: f(limestone(alpha_d=a)))` works.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = jax.Array
+ArrayLike = Any
+
+
+class Params(NamedTuple):
+    r"""Material, geometry and contact-law parameters of one binary contact (SI units).
+
+    Fields (the paper's symbols):
+
+    - `youngs_modulus` $E$ (Pa), `poisson_ratio` $\nu$ (-), `density` $\rho$ (kg/m³): one
+      material for both bodies (eq. 5 with $E_i = E_j$, $\nu_i = \nu_j$).
+    - `r_eff` $R^{eff}$ (m): effective radius, eq. 5, $R_iR_j/(R_i+R_j)$.
+    - `mass_factor` $\mu$ (-): $m^{eff} = \mu\,\tfrac43\pi\rho (R^{eff})^3$. It depends only on the
+      radius ratio: 4 for two identical spheres (the paper's case), 1 for a sphere on a wall,
+      $(R_i+R_j)^3/(R_i^3+R_j^3)$ in general (`sphere_pair`, `sphere_on_wall`).
+    - `adhesion_force` $F_{h0}$ (N, $\le 0$): the jump-in adhesion force at contact, eq. 8.
+    - `separation` $|a_{F0}|$ (m, $> 0$): range of the van der Waals attraction, eq. 8.
+    - `yield_strength` $p_f$ (Pa): micro-yield strength, eqs. 9–13.
+    - `kappa_p` $\kappa_p$ (-): plastic repulsion coefficient, eqs. 9–10.
+    - `kappa_a` $\kappa_A$ (-): elastic-plastic contact area coefficient, eqs. 11, 13.
+    - `alpha_d` $\alpha_d$ (-): Tsuji damping factor, eq. 7.
+    """
+
+    youngs_modulus: ArrayLike
+    poisson_ratio: ArrayLike
+    density: ArrayLike
+    r_eff: ArrayLike
+    mass_factor: ArrayLike
+    adhesion_force: ArrayLike
+    separation: ArrayLike
+    yield_strength: ArrayLike
+    kappa_p: ArrayLike
+    kappa_a: ArrayLike
+    alpha_d: ArrayLike
+
+
+#: The override keywords of `limestone` and the CLI, in the order of `Params`.
+PARAM_NAMES: tuple[str, ...] = Params._fields
+
+#: SI unit of each field, for messages, tables and the CLI.
+UNITS: dict[str, str] = {
+    "youngs_modulus": "Pa",
+    "poisson_ratio": "-",
+    "density": "kg/m^3",
+    "r_eff": "m",
+    "mass_factor": "-",
+    "adhesion_force": "N",
+    "separation": "m",
+    "yield_strength": "Pa",
+    "kappa_p": "-",
+    "kappa_a": "-",
+    "alpha_d": "-",
+}
+
+_LIMESTONE = dict(
+    youngs_modulus=70e9,  # assumed (calcite), not in the paper
+    poisson_ratio=0.3,  # assumed (calcite), not in the paper
+    density=2710.0,  # assumed (calcite), not in the paper
+    r_eff=0.3e-6,  # paper: R_eff = 0.3 um (two 1.2 um spheres)
+    mass_factor=4.0,  # two identical spheres
+    adhesion_force=-2.64e-9,  # paper: F_h0 = -2.64 nN
+    separation=0.4e-9,  # assumed, not in the paper
+    yield_strength=300e6,  # paper: p_f = 300 MPa
+    kappa_p=0.153,  # paper
+    kappa_a=5.0 / 6.0,  # paper
+    alpha_d=0.2,  # paper's alpha_d2
+)
+
+
+def limestone(**overrides: ArrayLike) -> Params:
+    r"""The limestone preset of the paper (section "Numerical investigation"), MODEL.md §7.
+
+    From the paper: $F_{h0} = -2.64$ nN, $p_f = 300$ MPa, $\kappa_p = 0.153$, $\kappa_A = 5/6$,
+    $R^{eff} = 0.3$ µm (two identical spheres), $\alpha_d = 0.2$.
+
+    **Assumed** (the paper does not give them; every one can be overridden):
+    $E = 70$ GPa, $\nu = 0.3$, $\rho = 2710$ kg/m³ (calcite), $|a_{F0}| = 0.4$ nm.
+
+    Note (MODEL.md §7): with these numbers $F_{h0} = \pi R^{eff}\kappa_p p_f |a_{F0}|$ would need
+    $|a_{F0}| \approx 0.06$ nm at $R^{eff} = 0.3$ µm, so the paper's $F_{h0}$ was probably taken
+    for another size; jaxdem keeps the paper's values as printed.
+
+    **Arguments:** any field of `Params` as a keyword (`youngs_modulus, poisson_ratio, density,
+    r_eff, mass_factor, adhesion_force, separation, yield_strength, kappa_p, kappa_a, alpha_d`).
+    Values may be arrays or traced values; concrete values are validated.
+    """
+    unknown = set(overrides) - set(PARAM_NAMES)
+    if unknown:
+        raise TypeError(
+            f"limestone() got unknown parameter(s) {sorted(unknown)}; allowed: {list(PARAM_NAMES)}"
+        )
+    values = {**_LIMESTONE, **overrides}
+    params = Params(**{k: _as_array(values[k]) for k in PARAM_NAMES})
+    check_params(params)
+    return params
+
+
+def _as_array(x: ArrayLike) -> Array:
+    if isinstance(x, jax.Array) or isinstance(x, jax.core.Tracer):
+        return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
+    return jnp.asarray(x, dtype=float)
+
+
+def sphere_pair(params: Params, radius_1: ArrayLike, radius_2: ArrayLike) -> Params:
+    r"""Two spheres of one material with radii $R_i$, $R_j$ (m): eq. 5 and the reduced mass.
+
+    $R^{eff} = R_iR_j/(R_i+R_j)$, $m^{eff} = m_im_j/(m_i+m_j)$, i.e. `mass_factor`
+    $= (R_i+R_j)^3/(R_i^3+R_j^3)$.
+    """
+    r1, r2 = _as_array(radius_1), _as_array(radius_2)
+    _check_positive("radius_1", r1, "m")
+    _check_positive("radius_2", r2, "m")
+    return params._replace(r_eff=r1 * r2 / (r1 + r2), mass_factor=(r1 + r2) ** 3 / (r1**3 + r2**3))
+
+
+def sphere_on_wall(params: Params, radius: ArrayLike) -> Params:
+    r"""A sphere of radius $R$ (m) on a flat wall of the same material: $R^{eff} = R$, $m^{eff} = m$.
+
+    The wall is the limit $R_j \to \infty$ of eq. 5 with the same elastic constants, so
+    $E^{eff} = E/(2(1-\nu^2))$ is unchanged.
+    """
+    r = _as_array(radius)
+    _check_positive("radius", r, "m")
+    return params._replace(r_eff=r, mass_factor=jnp.ones_like(r))
+
+
+# ----------------------------------------------------------------------------------------------
+# Derived constants (SI). Each takes the pytree and returns an array.
+
+
+def effective_modulus(params: Params) -> Array:
+    r"""$E^{eff} = E/(2(1-\nu^2))$ (Pa): eq. 5 for two bodies of the same material.
+
+    (Eq. 5 as printed swaps the indices of the usual $1/E^* = (1-\nu_i^2)/E_i + (1-\nu_j^2)/E_j$;
+    for one material both read the same.)
+    """
+    return params.youngs_modulus / (2.0 * (1.0 - params.poisson_ratio**2))
+
+
+def effective_mass(params: Params) -> Array:
+    r"""$m^{eff} = \mu\,\tfrac43\pi\rho(R^{eff})^3$ (kg); $\mu = 4$ for two identical spheres."""
+    return params.mass_factor * (4.0 / 3.0) * math.pi * params.density * params.r_eff**3
+
+
+def hertz_stiffness(params: Params) -> Array:
+    r"""$K^n_{el} = \tfrac43 E^{eff} (R^{eff})^{1/2}$ (N/m^{3/2}): eq. 4 with $\alpha = 3/2$."""
+    return (4.0 / 3.0) * effective_modulus(params) * jnp.sqrt(params.r_eff)
+
+
+def yield_overlap(params: Params) -> Array:
+    r"""$h_Y = R^{eff}\,[3\pi p_f(\kappa_A-\kappa_p)/(2E^{eff})]^2$ (m): eq. 11."""
+    ratio = 3.0 * math.pi * params.yield_strength * (params.kappa_a - params.kappa_p)
+    return params.r_eff * (ratio / (2.0 * effective_modulus(params))) ** 2
+
+
+def plastic_stiffness(params: Params) -> Array:
+    r"""$k_{pl} = \pi R^{eff} p_f (\kappa_A - \kappa_p)$ (N/m): the slope of eq. 13."""
+    return math.pi * params.r_eff * params.yield_strength * (params.kappa_a - params.kappa_p)
+
+
+def adhesion_limit_slope(params: Params) -> Array:
+    r"""$\pi R^{eff} p_f \kappa_p$ (N/m): slope of the adhesion-limit line, eq. 9."""
+    return math.pi * params.r_eff * params.yield_strength * params.kappa_p
+
+
+def contact_velocity(params: Params, v0: ArrayLike) -> Array:
+    r"""Speed at first contact (m/s): $v_c^2 = v_0^2 + |F_{h0}||a_{F0}|/m^{eff}$.
+
+    The jump-in well of eq. 8 does the work $|F_{h0}||a_{F0}|/2$ between the range edge and contact.
+    """
+    return jnp.sqrt(
+        v0**2 + jnp.abs(params.adhesion_force) * params.separation / effective_mass(params)
+    )
+
+
+def hertz_contact_time(params: Params, v0: ArrayLike) -> Array:
+    r"""Hertz contact duration $t_c \approx 2.87\,(m_{eff}^2/(R^{eff} E_{eff}^2 v_c))^{1/5}$ (s).
+
+    $v_c$ is `contact_velocity`. Used to choose the Gear step (MODEL.md §4). Evaluated as
+    $2.87\,(16/9)^{1/5}(m^{eff}/K)^{2/5}v_c^{-1/5}$ (with $R E^2 = \tfrac{9}{16}K^2$), whose
+    intermediate values stay representable in float32.
+    """
+    m_over_k = effective_mass(params) / hertz_stiffness(params)
+    return HERTZ_TIME_FACTOR * m_over_k**0.4 * contact_velocity(params, v0) ** -0.2
+
+
+#: $2.87\,(16/9)^{1/5}$: $t_c = $ this $\times (m/K)^{2/5} v_c^{-1/5}$.
+HERTZ_TIME_FACTOR = 2.87 * (16.0 / 9.0) ** 0.2
+
+
+def restitution_from_damping(alpha_d: ArrayLike) -> Array:
+    r"""Exact restitution of Hertz + Tsuji damping without adhesion (Antypov & Elliott 2011).
+
+    Inverse of $\alpha_d = -\sqrt5\,\ln e/\sqrt{\ln^2 e + \pi^2}$ (MODEL.md §5):
+    $\ln e = -\pi\alpha_d/\sqrt{5 - \alpha_d^2}$, valid for $0 \le \alpha_d < \sqrt5$.
+    """
+    a = jnp.asarray(alpha_d)
+    return jnp.exp(-math.pi * a / jnp.sqrt(5.0 - a**2))
+
+
+def damping_from_restitution(e: ArrayLike) -> Array:
+    r"""$\alpha_d = -\sqrt5\,\ln e/\sqrt{\ln^2 e + \pi^2}$ (Antypov & Elliott 2011), $0 < e \le 1$."""
+    le = jnp.log(jnp.asarray(e))
+    return -math.sqrt(5.0) * le / jnp.sqrt(le**2 + math.pi**2)
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation of concrete values.
+
+#: (test, description of the allowed range) for every field.
+_RULES: dict[str, tuple[Any, str]] = {
+    "youngs_modulus": (lambda x: x > 0, "> 0 Pa"),
+    "poisson_ratio": (lambda x: (x >= 0) & (x < 0.5), "in [0, 0.5)"),
+    "density": (lambda x: x > 0, "> 0 kg/m^3"),
+    "r_eff": (lambda x: x > 0, "> 0 m"),
+    "mass_factor": (lambda x: (x >= 1) & (x <= 4), "in [1, 4] (1: sphere on wall, 4: equal pair)"),
+    "adhesion_force": (lambda x: x <= 0, "<= 0 N (attraction is negative)"),
+    "separation": (lambda x: x > 0, "> 0 m"),
+    "yield_strength": (lambda x: x > 0, "> 0 Pa"),
+    "kappa_p": (lambda x: x >= 0, ">= 0"),
+    "kappa_a": (lambda x: x > 0, "> 0"),
+    "alpha_d": (lambda x: x >= 0, ">= 0"),
+}
+
+
+def _concrete(x: Any) -> np.ndarray | None:
+    """The value of `x` as a numpy array, or None when it is traced."""
+    if isinstance(x, jax.core.Tracer):
+        return None
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        return None
+
+
+def _check_value(name: str, x: Any, test: Any, allowed: str) -> None:
+    v = _concrete(x)
+    if v is None:
+        return
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be a finite number ({allowed}), got {_show(v)}")
+    ok = np.asarray(test(v))
+    if not np.all(ok):
+        bad = v[~ok] if v.ndim else v
+        raise ValueError(f"{name} must be {allowed}, got {_show(bad)}")
+
+
+def _show(v: np.ndarray) -> str:
+    flat = np.ravel(v)
+    s = ", ".join(f"{x:.6g}" for x in flat[:3])
+    return s if flat.size == 1 else f"[{s}{', ...' if flat.size > 3 else ''}]"
+
+
+def _check_positive(name: str, x: Any, unit: str) -> None:
+    _check_value(name, x, lambda v: v > 0, f"> 0 {unit}")
+
+
+def check_params(params: Params) -> None:
+    """Raise `ValueError` naming the first parameter outside its allowed range.
+
+    Checks concrete values only (traced values pass): positive modulus, density, radius,
+    yield strength and separation; Poisson ratio in [0, 0.5); $F_{h0} \\le 0$;
+    $0 \\le \\kappa_p < \\kappa_A$; $\\alpha_d \\ge 0$; no NaN or inf anywhere.
+    """
+    if not isinstance(params, Params):
+        raise TypeError(f"expected jaxdem.Params, got {type(params).__name__}")
+    for name in PARAM_NAMES:
+        test, allowed = _RULES[name]
+        _check_value(name, getattr(params, name), test, allowed)
+    kp, ka = _concrete(params.kappa_p), _concrete(params.kappa_a)
+    if kp is not None and ka is not None and not np.all(kp < ka):
+        raise ValueError(
+            f"kappa_p must be < kappa_a (0 <= kappa_p < kappa_A), got kappa_p={_show(kp)}, "
+            f"kappa_a={_show(ka)}"
+        )
+
+
+def check_velocity(v0: Any) -> None:
+    """Raise `ValueError` unless the impact velocity `v0` is finite and > 0 m/s."""
+    _check_value("v0", v0, lambda v: v > 0, "> 0 m/s")
