@@ -11,7 +11,7 @@ integrator (`gear_solve`) → outcome (`impact`) → sweeps and calibration → 
 
 import importlib.metadata
 
-from . import _contact as contact
+from . import _contact as contact  # noqa: F401
 from ._contact import ContactHistory as ContactHistory
 from ._contact import ContactLaw as ContactLaw
 from ._contact import ContactModel as ContactModel

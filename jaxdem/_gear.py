@@ -238,7 +238,6 @@ def gear_solve(
         phase, memory = k.phase, k.memory
         x = k.r[0]
         v = k.r[1] / k.dt
-        a = 2.0 * k.r[2] / k.dt**2
 
         def guards(x_, v_):
             return system.guards(phase, x_, v_, memory, args)
@@ -278,7 +277,9 @@ def gear_solve(
                 denom = g[j] - g_new[j]
                 theta = jnp.where(crossing[j], g[j] / jnp.where(crossing[j], denom, 1.0), 1.0)
                 for _ in range(4):
-                    gj, dgj = jax.jvp(lambda th: along(th)[j], (theta,), (jnp.ones_like(theta),))
+                    gj, dgj = jax.jvp(
+                        lambda th, j=j: along(th)[j], (theta,), (jnp.ones_like(theta),)
+                    )
                     ok = crossing[j] & (dgj != 0)
                     theta = jnp.clip(theta - jnp.where(ok, gj / jnp.where(ok, dgj, 1.0), 0.0), 0, 1)
                 thetas.append(jnp.where(crossing[j], theta, 2.0))
@@ -334,7 +335,7 @@ def gear_solve(
 
         integrand = sum(
             w * system.integrands(phase, xn, vn, memory, args)
-            for w, xn, vn in zip(_GL_WEIGHTS, nodes_x, nodes_v)
+            for w, xn, vn in zip(_GL_WEIGHTS, nodes_x, nodes_v, strict=True)
         )
         q = k.q + h_step * integrand
 

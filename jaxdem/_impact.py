@@ -49,6 +49,8 @@ STUCK = 2  #: status: mechanical energy below the escape threshold, can never le
 UNDECIDED = MAX_STEPS_REACHED  #: status: `max_steps` ran out before either happened
 STATUS_NAMES = {DETACHED: "detached", STUCK: "stuck", UNDECIDED: "undecided"}
 
+SOLVERS = ("gear", "diffrax")
+
 #: Default Gear steps per Hertz contact time (and per crossing of the attraction range).
 DEFAULT_STEPS_PER_CONTACT = 400
 
@@ -247,6 +249,7 @@ class ImpactConfig:
     max_steps: int = 0  # 0: 60 * steps_per_contact + 4000
     locate_events: bool = True
     trajectory: bool = False
+    solver: str = "gear"  # or "diffrax": the independent reference (jaxdem._reference)
 
     @property
     def gear_options(self) -> GearOptions:
@@ -267,7 +270,13 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     args = ImpactArgs(law, dt_contact)
     system = ImpactSystem(config.model, config.steps_per_contact)
     h0 = -law.separation
-    sol = gear_solve(system, h0, v, RANGE, ContactHistory.fresh(h0), args, config.gear_options)
+    memory0 = ContactHistory.fresh(h0)
+    if config.solver == "gear":
+        sol = gear_solve(system, h0, v, RANGE, memory0, args, config.gear_options)
+    else:
+        from ._reference import reference_solve
+
+        sol = reference_solve(system, h0, v, RANGE, memory0, args, config)
     memory: ContactHistory = sol.memory
     h_end = sol.x + memory.h_a
     detached = sol.status == DETACHED
@@ -352,6 +361,7 @@ def impact(
     damping_overlap: str = "elastic",
     locate_events: bool = True,
     max_steps: int = 0,
+    solver: str = "gear",
 ) -> Outcome:
     r"""Simulate one normal impact at velocity `v0` (m/s) and return its `Outcome`.
 
@@ -367,6 +377,8 @@ def impact(
     - `yield_law`, `damping_overlap`: the paper-as-printed options (see `jaxdem.ContactModel`).
     - `locate_events`: land Gear steps on phase boundaries and restart (default) or not.
     - `max_steps`: bound on Gear steps (default `60 * steps_per_contact + 4000`).
+    - `solver`: `"gear"` (default) or `"diffrax"`, the independent adaptive reference that
+      integrates the same law phase by phase (`jaxdem._reference`).
 
     Works under `jax.jit`, `jax.vmap` and `jax.grad` (reverse mode by forward-mode Jacobian,
     see `_solve_bwd`). Concrete inputs are validated (`ValueError` naming the parameter).
@@ -375,12 +387,15 @@ def impact(
     check_velocity(v0)
     if not isinstance(steps_per_contact, int) or steps_per_contact < 10:
         raise ValueError(f"steps_per_contact must be an integer >= 10, got {steps_per_contact!r}")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     config = ImpactConfig(
         model=ContactModel.named(model, yield_law=yield_law, damping_overlap=damping_overlap),
         steps_per_contact=steps_per_contact,
         max_steps=int(max_steps),
         locate_events=bool(locate_events),
         trajectory=bool(trajectory),
+        solver=solver,
     )
     dtype = _common_dtype(params, v0)
     params = Params(*(jnp.asarray(x, dtype) for x in params))
