@@ -265,24 +265,45 @@ def gear_solve(
         x_new, v_new = r_new[0], r_new[1] / dt
         g_new = guards(x_new, v_new)
         crossing = (g_new < 0) & (g >= 0)
-        crossed = jnp.any(crossing)
 
         if options.locate_events:
-            # Crossing fraction of each guard along the step's Taylor polynomial.
+            # Crossing fraction of each guard along the step's Taylor polynomial. A guard can
+            # also dip below zero and come back within one step (a nearly grazing exit): that
+            # is found from the minimum of the guard along the step, where its slope vanishes.
             def along(theta):
                 return guards(*_taylor(r, theta, dt))
 
+            def along_j(theta, j):
+                return jax.jvp(lambda th: along(th)[j], (theta,), (jnp.ones_like(theta),))
+
             thetas = []
+            hit = []
             for j in range(system.n_guards):
-                denom = g[j] - g_new[j]
-                theta = jnp.where(crossing[j], g[j] / jnp.where(crossing[j], denom, 1.0), 1.0)
+                one = jnp.ones_like(g[j])
+                _, slope0 = along_j(0.0 * one, j)
+                _, slope1 = along_j(one, j)
+                dips = (g[j] >= 0) & (g_new[j] >= 0) & (slope0 < 0) & (slope1 > 0)
+                lo, hi = 0.0 * one, one
+                for _ in range(12):  # bisection on the slope for the minimum
+                    mid = 0.5 * (lo + hi)
+                    _, sm = along_j(mid, j)
+                    lo, hi = jnp.where(sm < 0, mid, lo), jnp.where(sm < 0, hi, mid)
+                theta_min = 0.5 * (lo + hi)
+                g_min = along(theta_min)[j]
+                dipped = dips & (g_min < 0)
+                cross_j = crossing[j] | dipped
+                top = jnp.where(dipped, theta_min, one)
+                g_top = jnp.where(dipped, g_min, g_new[j])
+                denom = jnp.where(cross_j, g[j] - g_top, 1.0)
+                theta = jnp.where(cross_j, top * g[j] / denom, one)
                 for _ in range(4):
-                    gj, dgj = jax.jvp(
-                        lambda th, j=j: along(th)[j], (theta,), (jnp.ones_like(theta),)
-                    )
-                    ok = crossing[j] & (dgj != 0)
-                    theta = jnp.clip(theta - jnp.where(ok, gj / jnp.where(ok, dgj, 1.0), 0.0), 0, 1)
-                thetas.append(jnp.where(crossing[j], theta, 2.0))
+                    gj, dgj = along_j(theta, j)
+                    ok = cross_j & (dgj != 0)
+                    step = jnp.where(ok, gj / jnp.where(ok, dgj, 1.0), 0.0)
+                    theta = jnp.clip(theta - step, 0.0, top)
+                thetas.append(jnp.where(cross_j, theta, 2.0))
+                hit.append(cross_j)
+            crossed = jnp.any(jnp.stack(hit))
             thetas = jnp.stack(thetas)
             index = jnp.argmin(thetas)
             theta = jnp.where(crossed, jnp.min(thetas), 1.0)
@@ -312,6 +333,7 @@ def gear_solve(
             out_t_phase = select(k.t_phase + (k.tau + h_step), k.t_phase)
             out_tau = select(jnp.zeros_like(k.tau), k.tau + h_step)
         else:
+            crossed = jnp.any(crossing)
             index = jnp.argmax(crossing)
             new_phase, x_jump, v_jump, new_memory = system.jump(
                 phase, index, x_new, v_new, memory, args

@@ -51,6 +51,9 @@ STATUS_NAMES = {DETACHED: "detached", STUCK: "stuck", UNDECIDED: "undecided"}
 
 SOLVERS = ("gear", "diffrax")
 
+#: Width of Gear's graded zone at each singular end of a contact, as a fraction of t_c.
+GRADING_FRACTION = 0.1
+
 #: Default Gear steps per Hertz contact time (and per crossing of the attraction range).
 DEFAULT_STEPS_PER_CONTACT = 400
 
@@ -254,8 +257,13 @@ class ImpactConfig:
     @property
     def gear_options(self) -> GearOptions:
         max_steps = self.max_steps or 60 * self.steps_per_contact + 4000
+        # The graded zones at the two singular ends of a contact span a fixed fraction of the
+        # contact time (not a fixed number of steps), so the scheme keeps its order as dt -> 0.
         return GearOptions(
-            max_steps=max_steps, locate_events=self.locate_events, record=self.trajectory
+            max_steps=max_steps,
+            locate_events=self.locate_events,
+            record=self.trajectory,
+            grading_width=GRADING_FRACTION * self.steps_per_contact,
         )
 
 

@@ -1,0 +1,274 @@
+"""The `jaxdem sweep` and `jaxdem vcs` subcommands (an edge: imports the core, never the reverse).
+
+`jaxdem sweep --v0-range 1e-3:10:64 --r-eff-range 0.1e-6:1e-6:32 --out table.csv` writes one
+row per impact of the outer product of the ranges. `jaxdem vcs --model elastic --alpha-d 0.3
+--r-eff-range 0.1e-6:1e-6:32 --json` prints the critical sticking velocity of each radius.
+Bad input: one line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ._cli import (
+    UserError,
+    _float,
+    add_model_arguments,
+    json_number,
+    model_options,
+    params_dict,
+    params_from_args,
+    print_json,
+)
+from ._params import PARAM_NAMES, UNITS
+
+_RANGE_HELP = (
+    "A:B:N (N log-spaced values), A:B:N:lin (linear), or a list x1,x2,...; "
+    "write --flag=SPEC when SPEC starts with '-'"
+)
+
+
+def _range(text: str):
+    from ._sweep import parse_range
+
+    try:
+        return parse_range(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _add_range_arguments(parser: argparse.ArgumentParser, names: tuple[str, ...]) -> None:
+    for name in names:
+        unit = UNITS.get(name, "m/s")
+        parser.add_argument(
+            f"--{name.replace('_', '-')}-range",
+            type=_range,
+            default=None,
+            metavar="SPEC",
+            help=f"grid of {name} ({unit}): {_RANGE_HELP}",
+        )
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--adhesion-scaling",
+        choices=["fixed", "proportional"],
+        default="fixed",
+        help="F_h0 the same for every radius (fixed, the paper's) or F_h0 * R_eff / 0.3 um",
+    )
+    parser.add_argument(
+        "--chunk-size", type=int, default=None, metavar="N", help="impacts per compiled call"
+    )
+    parser.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it goes to stderr)"
+    )
+
+
+def _axes(args: argparse.Namespace, names: tuple[str, ...]) -> dict[str, Any]:
+    """The grid axes: a range flag wins over the scalar flag (giving both is an error)."""
+    axes = {}
+    for name in names:
+        values = getattr(args, f"{name}_range")
+        if values is None:
+            continue
+        if getattr(args, name, None) is not None:
+            flag = name.replace("_", "-")
+            raise UserError(f"give --{flag} or --{flag}-range, not both")
+        axes[name] = values
+    return axes
+
+
+def _check_chunk(args: argparse.Namespace) -> None:
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise UserError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+
+
+# ----------------------------------------------------------------------------------------------
+# jaxdem sweep
+
+
+def add_sweep(sub) -> None:
+    """Register `jaxdem sweep`."""
+    p = sub.add_parser(
+        "sweep",
+        help="batched impacts over a grid of parameters, as a table",
+        description=(
+            "Simulate every impact of the outer product of the given ranges (vmapped, chunked, "
+            "sharded over the available devices) and write one row per impact with all its "
+            "parameters and its outcome."
+        ),
+    )
+    p.add_argument("--v0", type=_float, default=None, metavar="V", help="one impact velocity (m/s)")
+    _add_range_arguments(p, ("v0", *PARAM_NAMES))
+    add_model_arguments(p)
+    _add_common(p)
+    p.add_argument(
+        "--out",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="table file, .csv, .npz or .json (repeat for several formats)",
+    )
+    p.add_argument("--json", action="store_true", help="print a JSON summary, nothing else")
+    p.set_defaults(run=_run_sweep)
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._sweep import grid, sweep
+
+    _check_chunk(args)
+    if not args.out:
+        raise UserError("give at least one --out FILE (.csv, .npz or .json)")
+    for path in args.out:
+        if not path.lower().endswith((".csv", ".npz", ".json")):
+            raise UserError(f"--out must end in .csv, .npz or .json, got {path!r}")
+    axes = _axes(args, ("v0", *PARAM_NAMES))
+    if "v0" not in axes:
+        if args.v0 is None:
+            raise UserError("give --v0 or --v0-range")
+        axes = {"v0": np.array([args.v0]), **axes}
+    cols = grid(**axes)
+    v0 = cols.pop("v0")
+    base = params_from_args(args)
+    params = base._replace(**cols)
+    options = model_options(args)
+    table = sweep(
+        params,
+        v0,
+        adhesion_scaling=args.adhesion_scaling,
+        chunk_size=args.chunk_size or 4096,
+        progress=not args.no_progress,
+        **options,
+    )
+    for path in args.out:
+        table.write(path)
+    status = table["status"]
+    summary = {
+        "n_impacts": len(table),
+        "stuck": int(np.sum(status == 2)),
+        "detached": int(np.sum(status == 1)),
+        "undecided": int(np.sum(status == -1)),
+        "files": list(args.out),
+        "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
+        "adhesion_scaling": args.adhesion_scaling,
+        **options,
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(
+            f"{summary['n_impacts']} impacts ({options['model']}): {summary['stuck']} stuck, "
+            f"{summary['detached']} detached, {summary['undecided']} undecided"
+        )
+        for path in args.out:
+            print(f"  table  {path}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------
+# jaxdem vcs
+
+
+def add_vcs(sub) -> None:
+    """Register `jaxdem vcs`."""
+    p = sub.add_parser(
+        "vcs",
+        help="critical sticking velocity (paper Fig. 5)",
+        description=(
+            "The critical sticking velocity v_cs (stuck below, detached above) by a batched "
+            "bisection in log v0, for each point of the given ranges."
+        ),
+    )
+    _add_range_arguments(p, PARAM_NAMES)
+    add_model_arguments(p)
+    _add_common(p)
+    p.add_argument(
+        "--rtol", type=float, default=1e-3, metavar="X", help="relative tolerance on v_cs"
+    )
+    p.add_argument(
+        "--n-scan",
+        type=int,
+        default=6,
+        metavar="N",
+        help="velocities of the monotonicity scan before bisection",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
+    p.set_defaults(run=_run_vcs)
+
+
+def _run_vcs(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._sweep import VCS_STEPS_PER_CONTACT, critical_sticking_velocity, grid, vcs_status_name
+
+    _check_chunk(args)
+    if not 0 < args.rtol < 1:
+        raise UserError(f"--rtol must be in (0, 1), got {args.rtol}")
+    if args.n_scan < 2:
+        raise UserError(f"--n-scan must be >= 2, got {args.n_scan}")
+    axes = _axes(args, PARAM_NAMES)
+    cols = grid(**axes) if axes else {}
+    base = params_from_args(args)
+    params = base._replace(**cols)
+    options = model_options(args)
+    if args.steps_per_contact is None:
+        options["steps_per_contact"] = VCS_STEPS_PER_CONTACT
+    res = critical_sticking_velocity(
+        params,
+        rtol=args.rtol,
+        adhesion_scaling=args.adhesion_scaling,
+        n_scan=args.n_scan,
+        chunk_size=args.chunk_size,
+        progress=not args.no_progress,
+        **options,
+    )
+
+    def column(x) -> list:
+        return [json_number(v) for v in np.ravel(np.asarray(x, dtype=float))]
+
+    n = int(np.size(res.v_cs))
+    r_eff = np.broadcast_to(np.asarray(params.r_eff, dtype=float), np.shape(res.v_cs))
+    alpha = np.broadcast_to(np.asarray(params.alpha_d, dtype=float), np.shape(res.v_cs))
+    force = np.asarray(params.adhesion_force, dtype=float)
+    if args.adhesion_scaling == "proportional":
+        from ._sweep import R_REF
+
+        force = force * r_eff / R_REF
+    result = {
+        "r_eff": column(r_eff),
+        "alpha_d": column(alpha),
+        "v_cs": column(res.v_cs),
+        "v_cs_lower": column(res.lower),
+        "v_cs_upper": column(res.upper),
+        "estimate": column(res.estimate),
+        "status": [vcs_status_name(s) for s in np.ravel(res.status)],
+        "adhesion_force": column(np.broadcast_to(force, np.shape(res.v_cs))),
+        "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
+        "rtol": args.rtol,
+        "n_scan": args.n_scan,
+        "adhesion_scaling": args.adhesion_scaling,
+        **options,
+        "params": {
+            name: (column(getattr(params, name)) if name in cols else value)
+            for name, value in params_dict(base).items()
+        },
+    }
+    if args.json:
+        print_json(result)
+        return 0
+    print(
+        f"critical sticking velocity, {options['model']} model, rtol {args.rtol:g} "
+        f"(F_h0 {args.adhesion_scaling})"
+    )
+    print(f"  {'R_eff (m)':>12} {'alpha_d':>8} {'v_cs (m/s)':>12} {'estimate':>12}  status")
+    for i in range(n):
+        v = result["v_cs"][i]
+        print(
+            f"  {result['r_eff'][i]:12.4e} {result['alpha_d'][i]:8.3f} "
+            f"{'-' if v is None else f'{v:12.5e}':>12} {result['estimate'][i]:12.5e}  "
+            f"{result['status'][i]}"
+        )
+    return 0

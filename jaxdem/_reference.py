@@ -1,0 +1,335 @@
+r"""The independent reference: the same hybrid system integrated by an adaptive diffrax solver.
+
+`reference_solve` is a second integrator of the protocol `gear_solve` integrates
+(`jaxdem._gear.HybridSystem`): the same `acceleration`, `guards`, `jump`, `status`,
+`integrands` and `observe`, hence the same force law (`jaxdem.contact.phase_forces`), written
+once. Only the time stepping differs:
+
+- **Phase by phase.** In each phase the right-hand side is smooth (away from $s = 0$, where
+  the adaptive step control resolves the $s^{1/4}$ onset of the damping), so the first-order
+  system $y = (s, \dot s, q)$ with $\dot q$ = `system.integrands` (damping work, conservative
+  work, contact time) is integrated by `diffrax.diffeqsolve` with an adaptive explicit
+  Runge–Kutta method (Dormand–Prince 8(5,3) by default) under a `diffrax.PIDController`.
+- **Events.** The solve of a phase ends where a guard crosses zero from above: one
+  `diffrax.Event` whose real-valued condition is $\min_j g_j(s, \dot s)$ (so the *earliest*
+  crossing wins; `direction=False`, a down-crossing, as Gear's `g >= 0 > g_new`), located on
+  the dense interpolant by `optimistix.Newton`. The crossing guard is the argmin there;
+  `system.jump` gives the next phase, history and state; the chain of phases is a
+  `lax.while_loop`, so the history ($h_U$, $h_A$) is updated exactly at the turning points and
+  the whole solve is `jit`-, `vmap`- and forward-mode differentiable
+  (`adjoint=diffrax.ForwardMode()`; jaxdem's reverse mode is a forward-mode Jacobian anyway).
+- **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
+  status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
+  $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
+  middle of a phase; so the reference adds $E$ as one more event guard in the phases where the
+  criterion applies (unloading/reloading and the attraction range after the turn). $E$ only
+  decreases there (damping), so its down-crossing is the moment the particle is stuck.
+- **Budget.** At most `max_phases` solves (each of at most `max_steps_per_phase` steps);
+  a solve that reaches its time span without an event is continued in the same phase. When the
+  budget runs out the status is `MAX_STEPS_REACHED`, which jaxdem reports as undecided.
+
+The result is a `jaxdem.GearSolution`, so `jaxdem._impact._solve` builds the same `Outcome`
+(`n_steps` is the number of accepted Runge–Kutta steps). With `record=True` the trajectory
+holds every accepted step and every event (post-jump state), padded like Gear's (entries past
+`n_steps` repeat the last state).
+
+Tolerances default to $\mathrm{rtol} = \mathrm{atol} = 10^{-14}$ in float64 (internal units:
+lengths in $|a_{F0}|$, $m^{eff} = K = 1$, so every state component is of order one) and
+$10^{-6}$ in float32; events are located by Newton's method to the same tolerances (its
+convergence is quadratic, so the located time is good to round-off).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+from jax import lax
+
+from ._contact import RANGE, UNLOADING, ContactHistory, potential_energy
+from ._gear import MAX_STEPS_REACHED, RUNNING, GearSolution
+
+Array = jax.Array
+
+#: The reference takes at least this many steps per Hertz contact time (`max_step_factor`).
+REFERENCE_STEPS_PER_CONTACT = 16
+
+#: The Runge–Kutta methods `ReferenceOptions.method` may name.
+METHODS = {
+    "dopri8": diffrax.Dopri8,
+    "dopri5": diffrax.Dopri5,
+    "tsit5": diffrax.Tsit5,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceOptions:
+    """Static settings of `diffrax_solve`.
+
+    - `method`: `"dopri8"` (default), `"dopri5"` or `"tsit5"`.
+    - `rtol`, `atol`: step-size controller tolerances (internal units); `None` derives them
+      from the dtype ($10^{-14}$ in float64, $10^{-6}$ in float32).
+    - `max_phases`: bound on the number of phase solves (the outer loop's trip count).
+    - `max_steps_per_phase`: bound on the accepted + rejected steps of one solve.
+    - `phase_span`: the time span of one solve (internal units); a phase longer than this is
+      continued by the next solve, in the same phase.
+    - `max_step_factor`: if set, no step is longer than this multiple of `system.step_size`
+      (the Gear step of the phase), so that a guard cannot dip below zero and come back
+      unseen within one step.
+    - `record`: keep the trajectory (every accepted step and every event).
+    - `record_length`: length of the trajectory buffers (entries beyond are dropped).
+    """
+
+    method: str = "dopri8"
+    rtol: float | None = None
+    atol: float | None = None
+    max_phases: int = 64
+    max_steps_per_phase: int = 8192
+    phase_span: float = 1e6
+    max_step_factor: float | None = None
+    record: bool = False
+    record_length: int = 4097
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {tuple(METHODS)}, got {self.method!r}")
+
+    def tolerances(self, dtype) -> tuple[float, float]:
+        default = 1e-14 if jnp.finfo(dtype).bits >= 64 else 1e-6
+        rtol = default if self.rtol is None else self.rtol
+        atol = default if self.atol is None else self.atol
+        return rtol, atol
+
+
+def _record_slot(buf: Array, index: Array, value: Array) -> Array:
+    return buf.at[index].set(value, mode="drop")
+
+
+def diffrax_solve(
+    system: Any,
+    x0: Array,
+    v0: Array,
+    phase0: Array,
+    memory0: Any,
+    args: Any,
+    options: ReferenceOptions = ReferenceOptions(),
+    stop_guard: Any = None,
+    stop_status: int = 0,
+) -> GearSolution:
+    r"""Integrate the hybrid system (the `HybridSystem` protocol of `jaxdem._gear`) phase by phase
+    with diffrax, from $(x_0, \dot x_0)$ in `phase0`, until `system.status` is non-zero or the
+    phase budget runs out (status `MAX_STEPS_REACHED`).
+
+    `stop_guard(phase, x, v, memory, args)`, if given, is one more event guard: where it crosses
+    zero from above the solve stops with status `stop_status` (no jump). It lets a status
+    criterion that can switch inside a phase be located as precisely as a phase boundary.
+
+    Returns a `GearSolution` (final time, state, phase, memory, status, accepted steps, the
+    integrals of `system.integrands`, and the trajectory if `options.record`).
+    """
+    dtype = jnp.result_type(x0, v0)
+    x0 = jnp.asarray(x0, dtype)
+    v0 = jnp.asarray(v0, dtype)
+    phase0 = jnp.asarray(phase0, jnp.int32)
+    rtol, atol = options.tolerances(dtype)
+    solver = METHODS[options.method]()
+    root_finder = optx.Newton(rtol=rtol, atol=atol)
+    n_int = system.n_integrands
+    n_events = system.n_guards + (stop_guard is not None)
+
+    def all_guards(phase, x, v, memory):
+        g = system.guards(phase, x, v, memory, args)
+        if stop_guard is not None:
+            g = jnp.concatenate([g, stop_guard(phase, x, v, memory, args)[None]])
+        return g
+
+    def solve_phase(phase, memory, y0):
+        def vector_field(t, y, _):
+            x, v, _q = y
+            a = system.acceleration(phase, x, v, memory, args)
+            return (v, a, system.integrands(phase, x, v, memory, args))
+
+        def cond_fn(j):
+            def fn(t, y, args, **kwargs):
+                x, v, _q = y
+                return all_guards(phase, x, v, memory)[j]
+
+            return fn
+
+        if options.max_step_factor is None:
+            dtmax = None
+        else:
+            base = system.step_size(phase, y0[0], y0[1], memory, args)
+            dtmax = options.max_step_factor * jnp.asarray(base, dtype)
+        controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax)
+        if options.record:
+            saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True)])
+        else:
+            saveat = diffrax.SaveAt(t1=True)
+        return diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field),
+            solver,
+            t0=jnp.zeros((), dtype),
+            t1=jnp.asarray(options.phase_span, dtype),
+            dt0=None,
+            y0=y0,
+            saveat=saveat,
+            stepsize_controller=controller,
+            event=diffrax.Event(
+                [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
+            ),
+            adjoint=diffrax.ForwardMode(),
+            max_steps=options.max_steps_per_phase,
+            throw=False,
+        )
+
+    q0 = jnp.zeros((n_int,), dtype)
+    status0 = system.status(phase0, x0, v0, memory0, args).astype(jnp.int32)
+    t0 = jnp.zeros((), dtype)
+    if options.record:
+        n_buf = options.record_length
+        obs0 = system.observe(phase0, x0, v0, memory0, args)
+        buffers = (
+            jnp.zeros((n_buf,), dtype).at[0].set(t0),
+            jnp.zeros((n_buf,), dtype).at[0].set(x0),
+            jnp.zeros((n_buf,), dtype).at[0].set(v0),
+            jnp.zeros((n_buf,) + jnp.shape(obs0), dtype).at[0].set(obs0),
+        )
+    else:
+        buffers = ()
+    zero_i = jnp.zeros((), jnp.int32)
+    # Carry: (t, x, v, q, phase, memory, status, phases solved, accepted steps, record index, buffers)
+    carry0 = (t0, x0, v0, q0, phase0, memory0, status0, zero_i, zero_i, zero_i, buffers)
+
+    def cond(c):
+        status, k = c[6], c[7]
+        return (status == RUNNING) & (k < options.max_phases)
+
+    def body(c):
+        t, x, v, q, phase, memory, status, k, n_steps, n_rec, bufs = c
+        sol = solve_phase(phase, memory, (x, v, q))
+        ts_end, ys_end = (sol.ts[0], sol.ys[0]) if options.record else (sol.ts, sol.ys)
+        t_end = ts_end[-1]
+        x_end, v_end, q_end = (y[-1] for y in ys_end)
+        mask = jnp.stack(sol.event_mask)
+        # An event is where a guard triggered (even if Newton's stopping test, on round-off,
+        # did not pass: its last iterate is still the crossing).
+        hit = jnp.any(mask)
+        index = jnp.argmax(mask)
+        new_phase, x_jump, v_jump, new_memory = system.jump(
+            phase, jnp.minimum(index, system.n_guards - 1), x_end, v_end, memory, args
+        )
+        jumps = hit & (index < system.n_guards)
+        stops = hit & (index >= system.n_guards)
+        out_phase = jnp.where(jumps, new_phase, phase).astype(jnp.int32)
+        out_x = jnp.where(jumps, x_jump, x_end)
+        out_v = jnp.where(jumps, v_jump, v_end)
+        out_memory = jax.tree.map(lambda p, q_: jnp.where(jumps, p, q_), new_memory, memory)
+        out_status = system.status(out_phase, out_x, out_v, out_memory, args).astype(jnp.int32)
+        out_status = jnp.where(stops, jnp.int32(stop_status), out_status)
+        accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
+        out_t = t + t_end
+        if options.record:
+            ts_buf, xs_buf, vs_buf, os_buf = bufs
+            step_ts = sol.ts[1]
+            sx, sv, _ = sol.ys[1]
+            valid = step_ts < t_end  # the accepted steps before the event (rest are inf)
+            slot = jnp.where(valid, n_rec + 1 + jnp.cumsum(valid) - 1, -1)
+            slot = jnp.where(valid, slot, options.record_length)  # out of range: dropped
+            obs = jax.vmap(lambda x_, v_: system.observe(phase, x_, v_, memory, args))(
+                jnp.where(valid, sx, x), jnp.where(valid, sv, v)
+            )
+            ts_buf = ts_buf.at[slot].set(t + step_ts, mode="drop")
+            xs_buf = xs_buf.at[slot].set(sx, mode="drop")
+            vs_buf = vs_buf.at[slot].set(sv, mode="drop")
+            os_buf = os_buf.at[slot].set(obs, mode="drop")
+            last = n_rec + jnp.sum(valid) + 1
+            obs_end = system.observe(out_phase, out_x, out_v, out_memory, args)
+            ts_buf = _record_slot(ts_buf, last, out_t)
+            xs_buf = _record_slot(xs_buf, last, out_x)
+            vs_buf = _record_slot(vs_buf, last, out_v)
+            os_buf = _record_slot(os_buf, last, obs_end)
+            bufs = (ts_buf, xs_buf, vs_buf, os_buf)
+            n_rec = jnp.minimum(last, options.record_length - 1).astype(jnp.int32)
+        return (
+            out_t,
+            out_x,
+            out_v,
+            q_end,
+            out_phase,
+            out_memory,
+            out_status,
+            k + 1,
+            n_steps + accepted,
+            n_rec,
+            bufs,
+        )
+
+    t, x, v, q, phase, memory, status, _k, n_steps, n_rec, bufs = lax.while_loop(
+        cond, body, carry0
+    )
+    status = jnp.where(status == RUNNING, MAX_STEPS_REACHED, status)
+    if options.record:
+        idx = jnp.arange(options.record_length)
+        valid = idx <= n_rec
+        obs_end = system.observe(phase, x, v, memory, args)
+
+        def pad(buf, last):
+            mask = valid.reshape(valid.shape + (1,) * (buf.ndim - 1))
+            return jnp.where(mask, buf, last)
+
+        ts, xs, vs, os_ = bufs
+        traj = (pad(ts, t), pad(xs, x), pad(vs, v), pad(os_, obs_end))
+        n_steps = n_rec
+    else:
+        empty = jnp.zeros((0,), dtype)
+        traj = (empty, empty, empty, empty)
+    return GearSolution(t, x, v, phase, memory, status, n_steps, q, *traj)
+
+
+def escape_energy(system: Any, phase, s, v, memory: ContactHistory, args) -> Array:
+    r"""The stuck criterion of an impact as an event guard (MODEL.md §3), internal units:
+
+    $$E = \tfrac12 m^{eff}\dot h^2 + U(h)$$
+
+    along the current elastic branch (`jaxdem.contact.potential_energy`) in the phases where
+    `ImpactSystem.status` applies it (unloading/reloading and the attraction range, after the
+    first turning point), and $+1$ elsewhere. $E$ falls through zero where the particle becomes
+    stuck for good.
+    """
+    law = args.law
+    energy = 0.5 * law.mass * v**2 + potential_energy(s + memory.h_a, memory, law)
+    after_turn = ((phase == UNLOADING) | (phase == RANGE)) & (memory.h_u > 0)
+    return jnp.where(after_turn, energy, jnp.ones_like(energy))
+
+
+def reference_options(config: Any, dtype) -> ReferenceOptions:
+    """The `ReferenceOptions` of an `ImpactConfig`: at least `REFERENCE_STEPS_PER_CONTACT`
+    steps per Hertz contact time (and per crossing of the attraction range), whatever Gear's
+    `steps_per_contact`; recording and its buffer length follow Gear's (`max_steps + 1`)."""
+    return ReferenceOptions(
+        max_step_factor=config.steps_per_contact / REFERENCE_STEPS_PER_CONTACT,
+        record=bool(config.trajectory),
+        record_length=config.gear_options.max_steps + 1,
+    )
+
+
+def reference_solve(system, h0, v, phase0, memory0, args, config) -> GearSolution:
+    r"""One impact (`jaxdem.ImpactSystem`, internal units) integrated by `diffrax_solve`.
+
+    The stuck decision uses the same definitive criterion as Gear's (`ImpactSystem.status`),
+    located continuously by the `escape_energy` event: the status becomes `STUCK` (2) where
+    $E$ falls through zero.
+    """
+    from ._impact import STUCK
+
+    options = reference_options(config, jnp.result_type(h0, v))
+
+    def stop_guard(phase, s, v_, memory, args_):
+        return escape_energy(system, phase, s, v_, memory, args_)
+
+    return diffrax_solve(system, h0, v, phase0, memory0, args, options, stop_guard, STUCK)

@@ -1,0 +1,104 @@
+"""The Gear integrator on its own: a smooth hybrid system with an exact answer."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxdem
+from jaxdem import GearOptions, gear_solve
+
+FLIGHT, CONTACT, APART = 0, 1, 2
+
+
+@dataclasses.dataclass(frozen=True)
+class SpringDashpot:
+    """A linear spring-dashpot contact, x'' = -(k x + c x') for x > 0, free flight otherwise.
+
+    Smooth inside each phase (the force jumps by c v at x = 0), with the exact restitution
+    e = exp(-zeta pi / sqrt(1 - zeta^2)), zeta = c / (2 sqrt(k)).
+    """
+
+    n_guards: int = 1
+    n_integrands: int = 1
+
+    def acceleration(self, phase, x, v, memory, args):
+        k, c, dt = args
+        return jnp.where(phase == CONTACT, -(k * x + c * v), 0.0 * x)
+
+    def guards(self, phase, x, v, memory, args):
+        return jnp.stack([jnp.where(phase == FLIGHT, -x, x)])
+
+    def jump(self, phase, index, x, v, memory, args):
+        new = jnp.where(phase == FLIGHT, CONTACT, APART).astype(jnp.int32)
+        return new, jnp.zeros_like(x), v, memory
+
+    def status(self, phase, x, v, memory, args):
+        return jnp.where(phase == APART, 1, 0).astype(jnp.int32)
+
+    def step_size(self, phase, x, v, memory, args):
+        return args[2] * jnp.ones_like(x)
+
+    def singular_time(self, phase, x, v, memory, args):
+        return jnp.full_like(x, jnp.inf)
+
+    def integrands(self, phase, x, v, memory, args):
+        k, c, dt = args
+        return jnp.stack([jnp.where(phase == CONTACT, c * v * v, 0.0 * v)])
+
+    def observe(self, phase, x, v, memory, args):
+        return x
+
+
+K, C = 1.0, 0.4
+ZETA = C / (2 * math.sqrt(K))
+EXACT_E = math.exp(-ZETA * math.pi / math.sqrt(1 - ZETA**2))
+T_CONTACT = math.pi / math.sqrt(K * (1 - ZETA**2))
+
+
+@jax.jit
+def _restitution(dt):
+    sol = gear_solve(SpringDashpot(), jnp.asarray(-0.3), jnp.asarray(1.0), FLIGHT, (), (K, C, dt))
+    return -sol.v, sol.integrals[0], sol.status
+
+
+@jax.jit
+def _restitution_plain(dt):
+    opts = GearOptions(locate_events=False)
+    sol = gear_solve(SpringDashpot(), jnp.asarray(-0.3), jnp.asarray(1.0), FLIGHT, (), (K, C, dt), opts)
+    return -sol.v, sol.status
+
+
+def fitted_order(steps, errors):
+    return -np.polyfit(np.log(steps), np.log(errors), 1)[0]
+
+
+def test_gear_corrector_coefficients():
+    assert jaxdem.GEAR_CORRECTOR == pytest.approx((3 / 16, 251 / 360, 1, 11 / 18, 1 / 6, 1 / 60))
+
+
+def test_gear_converges_at_order_at_least_4_on_a_smooth_case():
+    steps = np.array([20, 40, 80, 160])
+    dts = jnp.asarray(T_CONTACT / steps)
+    e, work, status = jax.vmap(_restitution)(dts)
+    assert bool(jnp.all(status == 1))
+    err = np.abs(np.asarray(e) - EXACT_E)
+    print("gear error in e:", err, "order", fitted_order(steps, err))
+    assert fitted_order(steps, err) >= 4.0, err
+    assert err[-1] < 1e-9
+    # The damping work integrated along the path closes the energy balance.
+    closure = np.abs(np.asarray(work) / (0.5 * (1 - np.asarray(e) ** 2)) - 1)
+    assert closure[-1] < 1e-8 and fitted_order(steps, closure) >= 4.0, closure
+
+
+def test_without_event_landing_the_order_collapses():
+    """MODEL.md §4: stepping through the non-smooth contact onset costs the scheme its order."""
+    steps = np.array([20, 40, 80, 160])
+    e, status = jax.vmap(_restitution_plain)(jnp.asarray(T_CONTACT / steps))
+    err = np.abs(np.asarray(e) - EXACT_E)
+    located, _, _ = jax.vmap(_restitution)(jnp.asarray(T_CONTACT / steps))
+    assert fitted_order(steps, err) < 2.5
+    assert np.all(err > 100 * np.abs(np.asarray(located) - EXACT_E))

@@ -1,0 +1,346 @@
+"""One impact end to end, against exact results, conservation laws and the paper."""
+
+import json
+import math
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import (
+    ALPHAS,
+    PAPER_TABLE,
+    V_MM_PER_MIN,
+    antypov_elliott_restitution,
+    np_detachment,
+    np_h_a,
+    np_jump_in,
+    np_loading_force,
+    si_constants,
+)
+
+import jaxdem
+from jaxdem._cli import main
+
+V_GRID = np.array([1e-3, 1e-2, 0.1, 1.0, 10.0])
+RADII = np.array([0.1e-6, 0.3e-6, 1e-6])
+
+
+def _grid(*axes):
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return [m.ravel() for m in mesh]
+
+
+# ---------------------------------------------------------------------------------------------
+# Shared batched runs (one compiled function per model/dtype/shape).
+
+
+def run_no_adhesion(dtype):
+    alpha, v0 = _grid(ALPHAS, V_GRID)
+    p = jaxdem.limestone(adhesion_force=0.0, alpha_d=alpha.astype(dtype))
+    p = jaxdem.Params(*(jnp.asarray(x, dtype) for x in p))
+    return alpha, v0, jaxdem.impact(p, jnp.asarray(v0, dtype), "elastic")
+
+
+def run_adhesive_undamped(dtype):
+    r, v0 = _grid(RADII, np.array([2 * V_MM_PER_MIN, 1e-3, 1e-2, 0.1, 1.0, 10.0]))
+    p = jaxdem.limestone(alpha_d=0.0, r_eff=r)
+    p = jaxdem.Params(*(jnp.asarray(x, dtype) for x in p))
+    return r, v0, jaxdem.impact(p, jnp.asarray(v0, dtype), "elastic")
+
+
+def run_limestone(dtype, model):
+    alpha, v0 = _grid(np.array([0.2, 0.3, 0.4, 0.5]), np.array([2 * V_MM_PER_MIN, 2 / 60, 1.0]))
+    p = jaxdem.limestone(alpha_d=alpha)
+    p = jaxdem.Params(*(jnp.asarray(x, dtype) for x in p))
+    return alpha, v0, jaxdem.impact(p, jnp.asarray(v0, dtype), model)
+
+
+@pytest.fixture(scope="module")
+def no_adhesion():
+    return run_no_adhesion(np.float64)
+
+
+@pytest.fixture(scope="module")
+def adhesive_undamped():
+    return run_adhesive_undamped(np.float64)
+
+
+@pytest.fixture(scope="module", params=["elastic", "elastic-plastic"])
+def limestone_runs(request):
+    return request.param, run_limestone(np.float64, request.param)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def test_restitution_without_adhesion_is_antypov_elliott(no_adhesion):
+    alpha, v0, out = no_adhesion
+    assert bool(jnp.all(out.status == jaxdem.DETACHED))
+    exact = antypov_elliott_restitution(alpha)
+    err = np.abs(np.asarray(out.restitution) - exact)
+    assert err.max() < 2e-4, err.max()
+    # ... independent of v0 from 1e-3 to 10 m/s.
+    e = np.asarray(out.restitution).reshape(len(ALPHAS), len(V_GRID))
+    assert np.ptp(e, axis=1).max() < 2e-4
+    # The paper's table (xi = 0.76 / 0.65 / 0.56 / 0.48 for alpha_d = 0.2 ... 0.5).
+    for a, xi in PAPER_TABLE.items():
+        i = int(np.argmin(np.abs(ALPHAS - a)))
+        assert abs(e[i].mean() - xi) < 0.011
+
+
+def test_undamped_impact_without_adhesion_is_conservative():
+    p = jaxdem.limestone(adhesion_force=0.0, alpha_d=0.0, yield_strength=1e12)
+    v0 = 1.0
+    out = jaxdem.impact(p, v0, "elastic-plastic", trajectory=True)
+    assert int(out.status) == jaxdem.DETACHED and not bool(out.yielded)
+    assert abs(float(out.restitution) - 1.0) < 1e-6
+    c = si_constants(p)
+    traj = out.trajectory.trimmed()
+    h = np.clip(traj.h, 0.0, None)
+    energy = 0.5 * c["m"] * traj.hdot**2 + 0.4 * c["K"] * h**2.5
+    e0 = 0.5 * c["m"] * v0**2
+    assert np.max(np.abs(energy / e0 - 1)) < 1e-6
+    # Hertz: h_max = (5 m v0^2 / 4K)^(2/5) and t_c = 2 (h_max / v0) int_0^1 dx / sqrt(1 - x^(5/2)).
+    from scipy.integrate import quad
+
+    h_max = (5 * c["m"] * v0**2 / (4 * c["K"])) ** 0.4
+    t_c = 2 * h_max / v0 * quad(lambda x: 1 / math.sqrt(1 - x**2.5), 0, 1, limit=200)[0]
+    assert float(out.max_overlap) == pytest.approx(h_max, rel=1e-8)
+    assert float(out.contact_time) == pytest.approx(t_c, rel=1e-6)
+
+
+def test_undamped_elastic_adhesive_impact_always_detaches_with_e_1(adhesive_undamped):
+    r, v0, out = adhesive_undamped
+    assert bool(jnp.all(out.status == jaxdem.DETACHED))
+    # Far below the speed of the jump-in well, e is ill-conditioned: e^2 = 1 - 2 W / (m v0^2)
+    # amplifies an energy error W by (v_c / v0)^2 (2e7 for 0.1 um at 2 mm/min). Where that factor
+    # is below 1e5 the default step count holds e = 1 to 1e-5; everywhere, 800 steps do.
+    p = jaxdem.limestone(alpha_d=0.0, r_eff=r)
+    amplification = (np.asarray(jaxdem.contact_velocity(p, v0)) / v0) ** 2
+    ok = amplification < 1e5
+    assert ok.sum() >= 15
+    np.testing.assert_allclose(np.asarray(out.restitution)[ok], 1.0, atol=1e-5)
+    fine = jaxdem.impact(p, v0, "elastic", steps_per_contact=800)
+    assert bool(jnp.all(fine.status == jaxdem.DETACHED))
+    np.testing.assert_allclose(fine.restitution, 1.0, atol=1e-5)
+
+
+def test_limestone_sticks_at_2_mm_per_min_and_detaches_at_1_m_per_s(limestone_runs):
+    model, (alpha, v0, out) = limestone_runs
+    status = np.asarray(out.status)
+    slow = v0 == 2 * V_MM_PER_MIN
+    fast = v0 == 1.0
+    assert np.all(status[slow] == jaxdem.STUCK), (model, status)
+    assert np.all(np.asarray(out.restitution)[slow] == 0.0)
+    assert np.all(status[fast] == jaxdem.DETACHED), (model, status)
+    assert np.all(np.asarray(out.restitution)[fast] > 0.0)
+
+
+def test_energy_bookkeeping_closes(limestone_runs):
+    """KE lost = damping work + loss around the hysteresis loop, each integrated along the path."""
+    model, (alpha, v0, out) = limestone_runs
+    p = jaxdem.limestone(alpha_d=alpha)
+    m = np.asarray(jaxdem.effective_mass(p))
+    ke0 = 0.5 * m * v0**2
+    w_d, w_p = np.asarray(out.energy_damping), np.asarray(out.energy_plastic)
+    final = np.asarray(out.energy_final)
+    detached = np.asarray(out.status) == jaxdem.DETACHED
+    # Detached: 1/2 m v0^2 (1 - e^2) = W_damping + W_hysteresis.
+    ke_lost = ke0 * (1 - np.asarray(out.restitution) ** 2)
+    np.testing.assert_allclose((w_d + w_p)[detached], ke_lost[detached], rtol=1e-6)
+    # Every case, stuck included: 1/2 m v0^2 = W_d + W_p + (mechanical energy left), to 1e-6 of
+    # the energy exchanged (at 2 mm/min the well's energy exceeds 1/2 m v0^2 a million times).
+    exchanged = np.abs(w_d) + np.abs(w_p) + np.abs(final)
+    np.testing.assert_array_less(np.abs(ke0 - (w_d + w_p + final)), 1e-6 * exchanged)
+    assert np.all(np.asarray(out.energy_damping) > 0)
+
+
+@pytest.mark.parametrize("v0", [0.1, 1.0, 10.0])
+def test_hysteresis_loss_is_the_area_of_the_loop(v0):
+    """alpha_d = 0, elastic-plastic: all the kinetic energy lost is the area between the
+    first-loading curve and the unloading/detachment curve (eqs. 8-13, integrated by quad)."""
+    from scipy.integrate import quad
+
+    p = jaxdem.limestone(alpha_d=0.0)
+    out = jaxdem.impact(p, v0, "elastic-plastic")
+    c = si_constants(p)
+    h_u, h_a = float(out.max_overlap), float(out.detachment_overlap)
+    assert bool(out.yielded) and h_a == pytest.approx(np_h_a(h_u, c), rel=1e-8)
+    a = c["a"]
+    q = dict(epsabs=0, epsrel=1e-12, limit=200)
+    load = quad(lambda h: np_jump_in(h, c), a, 0, **q)[0]
+    load += quad(lambda h: np_loading_force(h, c), 0, c["h_y"], **q)[0]
+    load += quad(lambda h: np_loading_force(h, c), c["h_y"], h_u, **q)[0]
+    f_a = c["f_h0"] - c["c"] * h_a
+    unload = quad(lambda s: np_detachment(s, h_a, c), a, 0, **q)[0]
+    unload += f_a * (h_u - h_a) + 0.4 * c["K"] * (h_u - h_a) ** 2.5
+    area = load - unload
+    ke_lost = 0.5 * c["m"] * v0**2 * (1 - float(out.restitution) ** 2)
+    assert float(out.energy_plastic) == pytest.approx(area, rel=1e-6)
+    assert ke_lost == pytest.approx(area, rel=1e-6)
+    assert float(out.energy_damping) == 0.0
+
+
+def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
+    alpha, v0, out = no_adhesion
+    p = jaxdem.limestone(adhesion_force=0.0)
+    f = lambda a, v: jaxdem.impact(p._replace(alpha_d=a), v, "elastic").restitution
+    batched = np.asarray(out.restitution)
+    via_vmap = jax.vmap(f)(jnp.asarray(alpha), jnp.asarray(v0))
+    np.testing.assert_allclose(via_vmap, batched, rtol=1e-12)
+    via_jit = jax.jit(f)(jnp.asarray(alpha[3]), jnp.asarray(v0[3]))
+    assert float(via_jit) == pytest.approx(batched[3], rel=1e-12)
+    # vmap over a whole parameter pytree (here the radius and the density).
+    params = jaxdem.limestone(adhesion_force=0.0, r_eff=jnp.array([0.1e-6, 1e-6]), density=jnp.array([1000.0, 5000.0]))
+    params = jax.tree.map(lambda x: jnp.broadcast_to(x, (2,)), params)
+    e = jax.vmap(lambda q: jaxdem.impact(q, 1.0, "elastic").restitution)(params)
+    np.testing.assert_allclose(e, antypov_elliott_restitution(0.2), atol=2e-4)
+
+
+@pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
+def test_grad_of_restitution_matches_central_difference(model):
+    p = jaxdem.limestone(alpha_d=0.3)
+    v0 = 1.0
+
+    def e_of(q, v):
+        return jaxdem.impact(q, v, model).restitution
+
+    grads, dv = jax.grad(e_of, argnums=(0, 1))(p, v0)
+    checked = ["alpha_d"] if model == "elastic" else [
+        "alpha_d", "youngs_modulus", "adhesion_force", "separation", "yield_strength", "kappa_p", "r_eff"
+    ]
+    for name in checked:
+        x = float(getattr(p, name))
+        d = 1e-5 * abs(x)
+        plus = float(e_of(p._replace(**{name: x + d}), v0))
+        minus = float(e_of(p._replace(**{name: x - d}), v0))
+        fd = (plus - minus) / (2 * d)
+        g = float(getattr(grads, name))
+        assert math.isfinite(g)
+        assert g == pytest.approx(fd, rel=1e-4), name
+    assert all(bool(jnp.isfinite(x)) for x in jax.tree.leaves(grads))
+    assert math.isfinite(float(dv))
+
+
+def test_float32_agrees_with_float64(no_adhesion, adhesive_undamped):
+    for run, ref in [(run_no_adhesion, no_adhesion), (run_adhesive_undamped, adhesive_undamped)]:
+        *_, out32 = run(np.float32)
+        *_, out64 = ref
+        assert out32.restitution.dtype == jnp.float32
+        # Where stick-or-bounce is decided by an energy margin below float32's resolution
+        # (undamped, 0.1-0.3 um at 2 mm/min: 1/2 m v0^2 is 1e-8 of the well), float32 cannot
+        # decide: those lanes are left out, and counted.
+        p = jaxdem.limestone()
+        well = np.abs(np.asarray(p.adhesion_force)) * float(p.separation) / 2
+        margin = np.asarray(out64.energy_final) / well
+        ok = np.abs(margin) > 1e-5 if run is run_adhesive_undamped else np.ones(margin.shape, bool)
+        assert ok.sum() >= len(ok) - 2
+        np.testing.assert_array_equal(np.asarray(out32.status)[ok], np.asarray(out64.status)[ok])
+        np.testing.assert_allclose(np.asarray(out32.restitution)[ok], np.asarray(out64.restitution)[ok], atol=1e-3)
+    for model in ["elastic", "elastic-plastic"]:
+        *_, out32 = run_limestone(np.float32, model)
+        *_, out64 = run_limestone(np.float64, model)
+        np.testing.assert_array_equal(out32.status, out64.status)
+        np.testing.assert_allclose(out32.restitution, out64.restitution, atol=1e-3)
+        np.testing.assert_allclose(out32.max_overlap, out64.max_overlap, rtol=1e-3)
+
+
+def test_sphere_pair_and_wall_geometry():
+    p = jaxdem.limestone()
+    pair = jaxdem.sphere_pair(p, 1.2e-6, 1.2e-6)
+    assert float(pair.r_eff) == pytest.approx(0.6e-6) and float(pair.mass_factor) == pytest.approx(4.0)
+    m1, m2 = (4 / 3 * math.pi * 2710 * r**3 for r in (1e-6, 3e-6))
+    unequal = jaxdem.sphere_pair(p, 1e-6, 3e-6)
+    assert float(unequal.r_eff) == pytest.approx(0.75e-6)
+    assert float(jaxdem.effective_mass(unequal)) == pytest.approx(m1 * m2 / (m1 + m2), rel=1e-12)
+    wall = jaxdem.sphere_on_wall(p, 1e-6)
+    assert float(jaxdem.effective_mass(wall)) == pytest.approx(m1, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input: the API and the CLI.
+
+BAD = [
+    ("youngs_modulus", -1.0, "youngs_modulus"),
+    ("youngs_modulus", 0.0, "youngs_modulus"),
+    ("density", 0.0, "density"),
+    ("r_eff", -1e-6, "r_eff"),
+    ("yield_strength", 0.0, "yield_strength"),
+    ("separation", 0.0, "separation"),
+    ("poisson_ratio", 0.5, "poisson_ratio"),
+    ("poisson_ratio", -0.1, "poisson_ratio"),
+    ("adhesion_force", 1e-9, "adhesion_force"),
+    ("kappa_p", -0.1, "kappa_p"),
+    ("kappa_p", 0.9, "kappa_p"),
+    ("alpha_d", -0.1, "alpha_d"),
+    ("density", float("nan"), "density"),
+    ("youngs_modulus", float("inf"), "youngs_modulus"),
+]
+
+
+@pytest.mark.parametrize("name,value,word", BAD)
+def test_bad_parameters_are_refused_by_the_api(name, value, word):
+    with pytest.raises(ValueError, match=word):
+        jaxdem.limestone(**{name: value})
+    good = jaxdem.limestone()
+    with pytest.raises(ValueError, match=word):
+        jaxdem.impact(good._replace(**{name: jnp.asarray(value)}), 1.0)
+
+
+@pytest.mark.parametrize("v0", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_velocity_is_refused_by_the_api(v0):
+    with pytest.raises(ValueError, match="v0"):
+        jaxdem.impact(jaxdem.limestone(), v0)
+
+
+def test_bad_model_is_refused():
+    with pytest.raises(ValueError, match="model"):
+        jaxdem.impact(jaxdem.limestone(), 1.0, "plastic")
+
+
+def _cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("name,value,word", BAD)
+def test_bad_parameters_are_refused_by_the_cli(capsys, name, value, word):
+    flag = "--" + name.replace("_", "-")
+    code, out, err = _cli(capsys, "impact", "--v0", "1", flag, str(value), "--json")
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and word in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [["--v0", "0"], ["--v0", "-2"], ["--v0", "nan"], ["--v0", "fast"], ["--v0", "1", "--alpha-d", "x"]])
+def test_bad_numbers_are_refused_by_the_cli(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        code, out, err = _cli(capsys, "impact", *argv)
+        raise SystemExit(code)
+    out, err = capsys.readouterr()
+    assert exc.value.code == 2
+    assert "Traceback" not in err
+
+
+def test_cli_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "loop.png"
+    code, out, err = _cli(
+        capsys, "impact", "--v0", "1", "--alpha-d", "0", "--adhesion-force", "0", "--yield-strength", "1e12",
+        "--json", "--plot", str(png),
+    )
+    assert code == 0, err
+    result = json.loads(out)
+    for key in ["stuck", "restitution", "max_overlap", "detachment_overlap", "yielded", "contact_time",
+                "energy_damping", "energy_plastic", "params", "model", "v0"]:
+        assert key in result
+    assert result["params"]["alpha_d"] == 0.0 and result["status"] == "detached"
+    assert abs(result["restitution"] - 1.0) < 1e-6
+    assert png.stat().st_size > 10_000
+
+
+def test_console_script_is_installed():
+    exe = subprocess.run([sys.executable, "-m", "jaxdem._cli", "--version"], capture_output=True, text=True)
+    assert exe.returncode == 0 and "jaxdem" in exe.stdout

@@ -1,0 +1,394 @@
+"""Sweeps and the critical sticking velocity (paper Fig. 5): the physics it must show.
+
+Expected values come from physics: the scaling $v_{cs} \\propto R^{-3/2}$ (fixed $F_{h0}$) and
+$R^{-1}$ ($F_{h0} \\propto R$), the energy estimate of MODEL.md §5, the exact Hertz–Tsuji
+restitution, and an independent scipy solve of the elastic law. Expensive results are shared
+through module-scoped fixtures; every `critical_sticking_velocity` call on the 20-lane grid
+reuses one compiled function per model.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import jaxdem
+from jaxdem import _cli
+from jaxdem._cli_sweep import add_sweep, add_vcs
+from jaxdem._sweep import (
+    R_REF,
+    VCS_ABOVE_RANGE,
+    VCS_BELOW_RANGE,
+    VCS_NON_MONOTONE,
+    VCS_OK,
+    critical_sticking_velocity,
+    grid,
+    lockstep_bisection,
+    parse_range,
+    scale_adhesion,
+    sweep,
+)
+
+RTOL = 1e-3
+RADII = np.geomspace(0.1e-6, 1e-6, 5)
+ALPHAS = np.array([0.2, 0.3, 0.4, 0.5])
+
+
+def grid_params(**overrides):
+    """The limestone preset on the (alpha_d, R_eff) grid: shape (4, 5)."""
+    return jaxdem.limestone(r_eff=RADII[None, :], alpha_d=ALPHAS[:, None], **overrides)
+
+
+def energy_estimate(r_eff, alpha_d, adhesion_force=-2.64e-9):
+    """MODEL.md §5 from the numbers: v = sqrt((2W/m)(1 - e^2)/e^2), W = |F_h0||a_F0|/2."""
+    m = 4.0 * 4.0 / 3.0 * math.pi * 2710.0 * r_eff**3  # two identical spheres, m_eff = m/2
+    e = np.asarray(jaxdem.restitution_from_damping(alpha_d))
+    w = 0.5 * abs(adhesion_force) * 0.4e-9
+    return np.sqrt(2.0 * w / m * (1.0 - e**2) / e**2)
+
+
+def slope(x, y):
+    return np.polyfit(np.log(x), np.log(y), 1)[0]
+
+
+@pytest.fixture(scope="module")
+def elastic():
+    return critical_sticking_velocity(grid_params(), model="elastic", rtol=RTOL)
+
+
+@pytest.fixture(scope="module")
+def plastic():
+    return critical_sticking_velocity(grid_params(), model="elastic-plastic", rtol=RTOL)
+
+
+@pytest.fixture(scope="module")
+def elastic_proportional():
+    return critical_sticking_velocity(
+        grid_params(), model="elastic", rtol=RTOL, adhesion_scaling="proportional"
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The bisection itself.
+
+
+@pytest.mark.parametrize("name", ["elastic", "plastic", "elastic_proportional"])
+def test_bracket_within_tolerance(name, request):
+    res = request.getfixturevalue(name)
+    assert res.v_cs.shape == (len(ALPHAS), len(RADII))
+    assert np.all(res.status == VCS_OK)
+    assert np.all(res.transitions == 1)
+    assert np.all((res.lower < res.v_cs) & (res.v_cs < res.upper))
+    assert np.all(np.sqrt(res.upper / res.lower) - 1 <= RTOL * (1 + 1e-9))
+
+
+def _synthetic(threshold):
+    def is_stuck(v):
+        return v < threshold, jnp.zeros(v.shape, bool)
+
+    return is_stuck
+
+
+def test_lockstep_bisection_finds_threshold():
+    threshold = jnp.array([0.013, 1.0, 7.7, 99.0])
+    lo, hi = threshold / 3.0, threshold * 40.0
+    f = jax.jit(lambda a, b: lockstep_bisection(_synthetic(threshold), a, b, 5, 12))
+    lower, upper, status, transitions = f(lo, hi)
+    assert np.all(status == VCS_OK) and np.all(transitions == 1)
+    assert np.all((lower < threshold) & (threshold <= upper))
+    assert np.all(upper / lower - 1 < 2e-3)
+
+
+def test_lockstep_bisection_reports_non_monotone_and_range():
+    def is_stuck(v):
+        # lane 0: stuck, detached, stuck again, detached (two windows); lane 1: inverted
+        # (detached below stuck); lane 2 stuck everywhere; lane 3 detached everywhere.
+        lane = jnp.arange(v.shape[0])
+        windows = (v < 1.0) | ((v > 3.0) & (v < 6.0))
+        stuck = jnp.select([lane == 0, lane == 1, lane == 2], [windows, v > 2.0, v > 0.0], v < 0)
+        return stuck, jnp.zeros(v.shape, bool)
+
+    v_min, v_max = jnp.full(4, 0.5), jnp.full(4, 20.0)
+    _, _, status, transitions = lockstep_bisection(is_stuck, v_min, v_max, 9, 4)
+    assert list(np.asarray(status)) == [
+        VCS_NON_MONOTONE,
+        VCS_NON_MONOTONE,
+        VCS_ABOVE_RANGE,
+        VCS_BELOW_RANGE,
+    ]
+    assert int(transitions[0]) == 3
+
+
+def test_out_of_range_is_reported_not_hidden(elastic):
+    # The same grid with the search range below v_cs everywhere (ratio 256, the default's, so
+    # the compiled function of the `elastic` fixture is reused): stuck at every velocity.
+    est = energy_estimate(RADII[None, :], ALPHAS[:, None])
+    res = critical_sticking_velocity(
+        grid_params(), model="elastic", rtol=RTOL, v_min=est / 256.0, v_max=est
+    )
+    assert np.all(res.status == VCS_ABOVE_RANGE)
+    assert np.all(np.isnan(res.v_cs))
+    # ... and above it: detached everywhere.
+    res = critical_sticking_velocity(
+        grid_params(), model="elastic", rtol=RTOL, v_min=2 * est, v_max=512 * est
+    )
+    assert np.all(res.status == VCS_BELOW_RANGE)
+    assert np.all(np.isnan(res.v_cs))
+
+
+# ----------------------------------------------------------------------------------------------
+# Physics of Fig. 5.
+
+
+def test_elastic_scaling_fixed_adhesion(elastic):
+    for i, a in enumerate(ALPHAS):
+        assert abs(slope(RADII, elastic.v_cs[i]) + 1.5) <= 0.05, a
+
+
+def test_elastic_scaling_proportional_adhesion(elastic_proportional):
+    for i, a in enumerate(ALPHAS):
+        assert abs(slope(RADII, elastic_proportional.v_cs[i]) + 1.0) <= 0.05, a
+
+
+def test_proportional_adhesion_is_fixed_at_reference_radius():
+    p = scale_adhesion(jaxdem.limestone(r_eff=np.array([R_REF, 2 * R_REF])), "proportional")
+    np.testing.assert_allclose(p.adhesion_force, [-2.64e-9, -5.28e-9], rtol=1e-12)
+
+
+def test_elastic_above_energy_estimate(elastic):
+    ratio = elastic.v_cs / energy_estimate(RADII[None, :], ALPHAS[:, None])
+    assert np.all(ratio > 1.0)
+    assert np.all(ratio < 1.25)
+
+
+def test_elastic_plastic_at_least_elastic(elastic, plastic):
+    ratio = plastic.v_cs / elastic.v_cs
+    # Both within RTOL of the truth: equal models may differ by up to 2 RTOL.
+    assert np.all(ratio >= 1 - 2 * RTOL)
+    # The gap widens as the particles get smaller: the ratio never falls as R_eff falls ...
+    assert np.all(np.diff(ratio, axis=1) <= 2 * RTOL)
+    # ... and the smallest particles stick well above the elastic value.
+    assert np.all(ratio[:, 0] > 2.0 * ratio[:, -1])
+
+
+@pytest.mark.parametrize("name", ["elastic", "plastic"])
+def test_more_damping_higher_vcs(name, request):
+    res = request.getfixturevalue(name)
+    assert np.all(np.diff(res.v_cs, axis=0) > 0)
+
+
+def _scipy_stuck(r_eff, alpha_d, v0):
+    """Independent elastic impact (eqs. 2-8) with solve_ivp in units |a_F0| = K = m_eff = 1:
+    the range is conservative, so it sticks iff the energy on parting is below the well."""
+    e_eff = 70e9 / (2 * (1 - 0.3**2))
+    k = 4 / 3 * e_eff * math.sqrt(r_eff)
+    m = 4 * 4 / 3 * math.pi * 2710.0 * r_eff**3
+    a = 0.4e-9
+    f = -2.64e-9 / (k * a**1.5)
+    v_unit = a / math.sqrt(m * a / (k * a**1.5))
+    v_contact = math.sqrt((v0 / v_unit) ** 2 - f)  # jump-in well: v_c^2 = v0^2 + |F_h0||a|/m
+
+    def rhs(_t, y):
+        h = max(y[0], 0.0)
+        return [y[1], -(f + h**1.5 + alpha_d * h**0.25 * y[1])]
+
+    def part(_t, y):
+        return y[0]
+
+    part.terminal, part.direction = True, -1
+    s = solve_ivp(rhs, (0, 1e4), [0.0, v_contact], events=part, rtol=1e-11, atol=1e-14)
+    v_out = s.y_events[0][0][1]
+    return 0.5 * v_out**2 + 0.5 * f < 0
+
+
+@pytest.mark.parametrize(("i", "j"), [(0, 0), (3, 4)])
+def test_vcs_against_scipy(elastic, i, j):
+    v = float(elastic.v_cs[i, j])
+    assert _scipy_stuck(RADII[j], ALPHAS[i], v * (1 - 3 * RTOL))
+    assert not _scipy_stuck(RADII[j], ALPHAS[i], v * (1 + 3 * RTOL))
+
+
+def test_jit_vmap_over_parameters(elastic):
+    def vcs(alpha):
+        p = jaxdem.limestone(r_eff=RADII[2], alpha_d=alpha)
+        return critical_sticking_velocity(p, model="elastic", rtol=RTOL).v_cs
+
+    out = jax.jit(jax.vmap(vcs))(jnp.asarray(ALPHAS))
+    assert out.shape == ALPHAS.shape
+    np.testing.assert_allclose(out, elastic.v_cs[:, 2], rtol=2 * RTOL)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sweeps: tidy tables of every impact.
+
+
+@pytest.fixture(scope="module")
+def table(elastic):
+    # Around v_cs of R = 0.1 um, alpha_d = 0.2, 0.5, and without adhesion for the exact e.
+    v = np.concatenate([elastic.v_cs[[0, 3], 0] * f for f in (0.99, 1.01)])
+    axes = grid(v0=v, alpha_d=ALPHAS[[0, 3]], adhesion_force=[-2.64e-9, 0.0])
+    v0 = axes.pop("v0")
+    params = jaxdem.limestone(r_eff=RADII[0])._replace(**axes)
+    return sweep(params, v0, "elastic", steps_per_contact=100, chunk_size=7)
+
+
+def test_sweep_rows_carry_their_parameters(table):
+    assert len(table) == 16
+    for name in jaxdem.Params._fields:
+        assert table[name].shape == (16,)
+    np.testing.assert_allclose(table["r_eff"], RADII[0])
+    assert set(np.round(table["alpha_d"], 6)) == {0.2, 0.5}
+    assert table.meta["model"] == "elastic"
+
+
+def test_sweep_without_adhesion_gives_exact_restitution(table):
+    free = table["adhesion_force"] == 0
+    assert np.all(table["status"][free] == jaxdem.DETACHED)
+    exact = np.asarray(jaxdem.restitution_from_damping(table["alpha_d"][free]))
+    np.testing.assert_allclose(table["restitution"][free], exact, atol=1e-6)
+
+
+def test_sweep_sticks_below_vcs_only(table, elastic):
+    adhesive = table["adhesion_force"] < 0
+    for k in np.flatnonzero(adhesive):
+        i = 0 if abs(table["alpha_d"][k] - 0.2) < 1e-9 else 3
+        below = table["v0"][k] < elastic.v_cs[i, 0]
+        same_alpha = np.isclose(table["v0"][k] / elastic.v_cs[i, 0], [0.99, 1.01], rtol=1e-9)
+        if not same_alpha.any():
+            continue  # a v0 taken from the other alpha_d's v_cs
+        assert bool(table["stuck"][k]) == below
+
+
+def test_sweep_table_files(table, tmp_path):
+    for ext in ("csv", "npz", "json"):
+        table.write(str(tmp_path / f"t.{ext}"))
+    csv = np.genfromtxt(tmp_path / "t.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    np.testing.assert_allclose(csv["v0"], table["v0"], rtol=1e-15)
+    np.testing.assert_allclose(csv["restitution"], table["restitution"], rtol=1e-15)
+    npz = np.load(tmp_path / "t.npz")
+    np.testing.assert_array_equal(npz["status"], table["status"])
+    data = json.loads((tmp_path / "t.json").read_text())
+    assert data["n_rows"] == 16 and data["columns"]["stuck"] == [bool(x) for x in table["stuck"]]
+
+
+def test_parse_range():
+    np.testing.assert_allclose(parse_range("1e-3:10:5"), np.geomspace(1e-3, 10, 5))
+    np.testing.assert_allclose(parse_range("0:1:3:lin"), [0, 0.5, 1])
+    np.testing.assert_allclose(parse_range("0.2,0.3"), [0.2, 0.3])
+    for bad in ("1:2", "0:1:3", "1:2:x", "1:2:0", "a,b", "1:-2:3", "1:2:3:cubic"):
+        with pytest.raises(ValueError):
+            parse_range(bad)
+
+
+# ----------------------------------------------------------------------------------------------
+# The command line.
+
+
+@pytest.fixture
+def cli():
+    saved = list(_cli.COMMANDS)
+    for add in (add_sweep, add_vcs):
+        if add not in _cli.COMMANDS:
+            _cli.COMMANDS.append(add)
+    yield _cli.main
+    _cli.COMMANDS[:] = saved
+
+
+def test_cli_vcs_json(cli, capsys, elastic):
+    # The fixture's grid (20 lanes, same settings): the compiled function is reused.
+    alphas = ",".join(str(a) for a in ALPHAS)
+    rc = cli(
+        ["vcs", "--model", "elastic", "--alpha-d-range", alphas]
+        + ["--r-eff-range", "0.1e-6:1e-6:5", "--json", "--no-progress"]
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert out["model"] == "elastic" and out["status"] == ["ok"] * 20
+    # The grid's axes are in the order of Params (r_eff before alpha_d), the first slowest.
+    v = np.array(out["v_cs"]).reshape(len(RADII), len(ALPHAS)).T
+    np.testing.assert_allclose(np.array(out["r_eff"]).reshape(5, 4)[:, 0], RADII)
+    np.testing.assert_allclose(np.array(out["alpha_d"]).reshape(5, 4)[0], ALPHAS)
+    np.testing.assert_allclose(v, elastic.v_cs, rtol=1e-12)
+    assert out["params"]["adhesion_force"] == pytest.approx(-2.64e-9)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["vcs", "--r-eff-range", "1:2:x"],
+        ["vcs", "--r-eff", "1e-7", "--r-eff-range", "1e-7:1e-6:3"],
+        ["vcs", "--rtol", "2"],
+        ["vcs", "--alpha-d", "-1"],
+        ["sweep", "--v0", "1"],
+        ["sweep", "--v0", "1", "--out", "table.txt"],
+        ["sweep", "--out", "t.csv"],
+    ],
+)
+def test_cli_bad_input_one_line_exit_2(cli, capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(cli(argv))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error" in err
+
+
+def test_cli_sweep_writes_table(cli, capsys, tmp_path, table):
+    path = tmp_path / "sweep.csv"
+    rc = cli(
+        ["sweep", "--model", "elastic", "--v0-range", "0.05:0.5:7", "--alpha-d", "0.4"]
+        + ["--adhesion-force", "0", "--steps-per-contact", "100", "--chunk-size", "7"]
+        + ["--out", str(path), "--json", "--no-progress"]
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert rc == 0 and summary["n_impacts"] == 7 and summary["detached"] == 7
+    rows = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding=None)
+    exact = np.asarray(jaxdem.restitution_from_damping(rows["alpha_d"]))
+    np.testing.assert_allclose(rows["restitution"], exact, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sharding over several devices gives the results of one.
+
+_SHARDED = textwrap.dedent(
+    """
+    import json, jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    import jaxdem
+    from jaxdem._sweep import batch_sharding, critical_sticking_velocity, shard_batch, sweep
+    assert len(jax.devices()) == 4, jax.devices()
+    x = shard_batch(np.arange(8.0), batch_sharding())
+    assert len(x.addressable_shards) == 4
+    p = jaxdem.limestone(r_eff=np.geomspace(0.1e-6, 1e-6, 6), alpha_d=0.3)
+    out = {}
+    for name, devices in (("four", None), ("one", jax.devices()[:1])):
+        r = critical_sticking_velocity(p, model="elastic", devices=devices, steps_per_contact=30)
+        t = sweep(p, r.v_cs * 1.01, "elastic", steps_per_contact=30, devices=devices)
+        out[name] = dict(v_cs=r.v_cs.tolist(), e=t["restitution"].tolist(),
+                         status=r.status.tolist())
+    print(json.dumps(out))
+    """
+)
+
+
+def test_sharded_over_four_devices_matches_one():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    env["JAX_PLATFORMS"] = "cpu"
+    proc = subprocess.run(
+        [sys.executable, "-c", _SHARDED], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["four"]["status"] == [VCS_OK] * 6
+    np.testing.assert_allclose(out["four"]["v_cs"], out["one"]["v_cs"], rtol=1e-12)
+    np.testing.assert_allclose(out["four"]["e"], out["one"]["e"], rtol=1e-12)
+    assert all(e > 0 for e in out["four"]["e"])  # just above v_cs: detached, slowly
