@@ -228,6 +228,11 @@ COMMANDS: list[Callable[[Any], None]] = [_add_impact]
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="jaxdem", description=__doc__.splitlines()[0])
     from . import __version__
+    from ._cli_sweep import add_sweep, add_vcs
+
+    for add in (add_sweep, add_vcs):
+        if add not in COMMANDS:
+            COMMANDS.append(add)
 
     parser.add_argument("--version", action="version", version=f"jaxdem {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -237,6 +242,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import jax
+
+    # The command line reports SI numbers: compute them in float64 (the library itself keeps
+    # JAX's default, float32, unless the user enables x64).
+    jax.config.update("jax_enable_x64", True)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -184,10 +184,21 @@ def scaled_law(law: ContactLaw) -> tuple[ContactLaw, Scales]:
 
 
 def _positive_power(x: Array, p: float) -> Array:
-    """$x^p$ for $x > 0$ and 0 otherwise, with a finite gradient everywhere."""
+    """$x^p$ for $x > 0$ and 0 otherwise, with a finite gradient everywhere.
+
+    The powers the law needs (1/4, 3/2, 5/2) are built from square roots, which are much
+    cheaper than `pow` on CPUs."""
     pos = x > 0
     safe = jnp.where(pos, x, jnp.ones_like(x))
-    return jnp.where(pos, safe**p, jnp.zeros_like(x))
+    if p == 0.25:
+        y = jnp.sqrt(jnp.sqrt(safe))
+    elif p == 1.5:
+        y = safe * jnp.sqrt(safe)
+    elif p == 2.5:
+        y = safe * safe * jnp.sqrt(safe)
+    else:
+        y = safe**p
+    return jnp.where(pos, y, jnp.zeros_like(x))
 
 
 def _safe_nonzero(x: Array) -> Array:

@@ -283,11 +283,14 @@ def gear_solve(
                 _, slope0 = along_j(0.0 * one, j)
                 _, slope1 = along_j(one, j)
                 dips = (g[j] >= 0) & (g_new[j] >= 0) & (slope0 < 0) & (slope1 > 0)
-                lo, hi = 0.0 * one, one
-                for _ in range(12):  # bisection on the slope for the minimum
+
+                def bisect(_, bracket, j=j):
+                    lo, hi = bracket
                     mid = 0.5 * (lo + hi)
                     _, sm = along_j(mid, j)
-                    lo, hi = jnp.where(sm < 0, mid, lo), jnp.where(sm < 0, hi, mid)
+                    return jnp.where(sm < 0, mid, lo), jnp.where(sm < 0, hi, mid)
+
+                lo, hi = lax.fori_loop(0, 12, bisect, (0.0 * one, one))
                 theta_min = 0.5 * (lo + hi)
                 g_min = along(theta_min)[j]
                 dipped = dips & (g_min < 0)
@@ -295,12 +298,15 @@ def gear_solve(
                 top = jnp.where(dipped, theta_min, one)
                 g_top = jnp.where(dipped, g_min, g_new[j])
                 denom = jnp.where(cross_j, g[j] - g_top, 1.0)
-                theta = jnp.where(cross_j, top * g[j] / denom, one)
-                for _ in range(4):
+
+                def newton(_, theta, j=j, cross_j=cross_j, top=top):
                     gj, dgj = along_j(theta, j)
                     ok = cross_j & (dgj != 0)
                     step = jnp.where(ok, gj / jnp.where(ok, dgj, 1.0), 0.0)
-                    theta = jnp.clip(theta - step, 0.0, top)
+                    return jnp.clip(theta - step, 0.0, top)
+
+                theta = jnp.where(cross_j, top * g[j] / denom, one)
+                theta = lax.fori_loop(0, 4, newton, theta)
                 thetas.append(jnp.where(cross_j, theta, 2.0))
                 hit.append(cross_j)
             crossed = jnp.any(jnp.stack(hit))

@@ -253,6 +253,7 @@ class ImpactConfig:
     locate_events: bool = True
     trajectory: bool = False
     solver: str = "gear"  # or "diffrax": the independent reference (jaxdem._reference)
+    autodiff: str = "reverse"  # or "forward": plain forward mode (jvp, jacfwd, hessians)
 
     @property
     def gear_options(self) -> GearOptions:
@@ -346,11 +347,12 @@ _solve_differentiable.defvjp(_solve_fwd, _solve_bwd)
 
 @functools.partial(jax.jit, static_argnums=(0,))
 def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    """`_solve_differentiable` vmapped over the flattened broadcast of all inputs."""
+    """The solve vmapped over the flattened broadcast of all inputs."""
     leaves = list(params) + [v0]
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
     flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-    out = jax.vmap(functools.partial(_solve_differentiable, config))(Params(*flat[:-1]), flat[-1])
+    solve = _solve_differentiable if config.autodiff == "reverse" else _solve
+    out = jax.vmap(functools.partial(solve, config))(Params(*flat[:-1]), flat[-1])
     return {k: o.reshape(shape + o.shape[1:]) for k, o in out.items()}
 
 
@@ -370,6 +372,7 @@ def impact(
     locate_events: bool = True,
     max_steps: int = 0,
     solver: str = "gear",
+    autodiff: str = "reverse",
 ) -> Outcome:
     r"""Simulate one normal impact at velocity `v0` (m/s) and return its `Outcome`.
 
@@ -388,8 +391,14 @@ def impact(
     - `solver`: `"gear"` (default) or `"diffrax"`, the independent adaptive reference that
       integrates the same law phase by phase (`jaxdem._reference`).
 
-    Works under `jax.jit`, `jax.vmap` and `jax.grad` (reverse mode by forward-mode Jacobian,
-    see `_solve_bwd`). Concrete inputs are validated (`ValueError` naming the parameter).
+    - `autodiff`: `"reverse"` (default) makes `jax.grad`/`jax.vjp` work: reverse mode is taken
+      by a `custom_vjp` whose backward pass is the forward-mode Jacobian with respect to every
+      input (a `while_loop` has no reverse mode, and the inputs are a dozen scalars).
+      `"forward"` skips that wrapper, so `jax.jvp`, `jax.jacfwd` and forward-over-forward
+      Hessians work directly (and a derivative along one parameter costs one tangent, not 13).
+
+    Works under `jax.jit` and `jax.vmap`. Concrete inputs are validated (`ValueError` naming
+    the parameter).
     """
     check_params(params)
     check_velocity(v0)
@@ -397,6 +406,8 @@ def impact(
         raise ValueError(f"steps_per_contact must be an integer >= 10, got {steps_per_contact!r}")
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if autodiff not in ("reverse", "forward"):
+        raise ValueError(f"autodiff must be 'reverse' or 'forward', got {autodiff!r}")
     config = ImpactConfig(
         model=ContactModel.named(model, yield_law=yield_law, damping_overlap=damping_overlap),
         steps_per_contact=steps_per_contact,
@@ -404,6 +415,7 @@ def impact(
         locate_events=bool(locate_events),
         trajectory=bool(trajectory),
         solver=solver,
+        autodiff=autodiff,
     )
     dtype = _common_dtype(params, v0)
     params = Params(*(jnp.asarray(x, dtype) for x in params))

@@ -18,6 +18,10 @@ once. Only the time stepping differs:
   `lax.while_loop`, so the history ($h_U$, $h_A$) is updated exactly at the turning points and
   the whole solve is `jit`-, `vmap`- and forward-mode differentiable
   (`adjoint=diffrax.ForwardMode()`; jaxdem's reverse mode is a forward-mode Jacobian anyway).
+  **Limitation:** the derivative of a state located on diffrax's dense interpolant is only
+  approximately that of the exact crossing (diffrax issue #729): measured, $de/d\alpha_d$
+  agrees with the exact Antypov–Elliott derivative to about 1e-3 relative, and the
+  elastic-plastic one with a central difference to about 1e-2 (Gear: 1e-5 or better).
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
@@ -33,7 +37,7 @@ The result is a `jaxdem.GearSolution`, so `jaxdem._impact._solve` builds the sam
 holds every accepted step and every event (post-jump state), padded like Gear's (entries past
 `n_steps` repeat the last state).
 
-Tolerances default to $\mathrm{rtol} = \mathrm{atol} = 10^{-14}$ in float64 (internal units:
+Tolerances default to $\mathrm{rtol} = \mathrm{atol} = 10^{-13}$ in float64 (internal units:
 lengths in $|a_{F0}|$, $m^{eff} = K = 1$, so every state component is of order one) and
 $10^{-6}$ in float32; events are located by Newton's method to the same tolerances (its
 convergence is quadratic, so the located time is good to round-off).
@@ -72,7 +76,7 @@ class ReferenceOptions:
 
     - `method`: `"dopri8"` (default), `"dopri5"` or `"tsit5"`.
     - `rtol`, `atol`: step-size controller tolerances (internal units); `None` derives them
-      from the dtype ($10^{-14}$ in float64, $10^{-6}$ in float32).
+      from the dtype ($10^{-13}$ in float64, $10^{-6}$ in float32).
     - `max_phases`: bound on the number of phase solves (the outer loop's trip count).
     - `max_steps_per_phase`: bound on the accepted + rejected steps of one solve.
     - `phase_span`: the time span of one solve (internal units); a phase longer than this is
@@ -99,7 +103,7 @@ class ReferenceOptions:
             raise ValueError(f"method must be one of {tuple(METHODS)}, got {self.method!r}")
 
     def tolerances(self, dtype) -> tuple[float, float]:
-        default = 1e-14 if jnp.finfo(dtype).bits >= 64 else 1e-6
+        default = 1e-13 if jnp.finfo(dtype).bits >= 64 else 1e-6
         rtol = default if self.rtol is None else self.rtol
         atol = default if self.atol is None else self.atol
         return rtol, atol
@@ -141,51 +145,81 @@ def diffrax_solve(
     n_int = system.n_integrands
     n_events = system.n_guards + (stop_guard is not None)
 
-    def all_guards(phase, x, v, memory):
-        g = system.guards(phase, x, v, memory, args)
+    sg = lax.stop_gradient
+
+    def vector_field(t, y, ctx):
+        phase, memory, args_ = ctx
+        x, v, _q = y
+        a = system.acceleration(phase, x, v, memory, args_)
+        return (v, a, system.integrands(phase, x, v, memory, args_))
+
+    term = diffrax.ODETerm(vector_field)
+
+    def guards_of(ctx, y):
+        phase, memory, args_ = ctx
+        g = system.guards(phase, y[0], y[1], memory, args_)
         if stop_guard is not None:
-            g = jnp.concatenate([g, stop_guard(phase, x, v, memory, args)[None]])
+            g = jnp.concatenate([g, stop_guard(phase, y[0], y[1], memory, args_)[None]])
         return g
 
+    def cond_fn(j):
+        def fn(t, y, args, **kwargs):  # diffrax passes the solve's args by keyword
+            return guards_of(args, y)[j]
+
+        return fn
+
+    event = diffrax.Event(
+        [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
+    )
+
     def solve_phase(phase, memory, y0):
-        def vector_field(t, y, _):
-            x, v, _q = y
-            a = system.acceleration(phase, x, v, memory, args)
-            return (v, a, system.integrands(phase, x, v, memory, args))
+        r"""Integrate one phase to its first event (or the end of its span).
 
-        def cond_fn(j):
-            def fn(t, y, args, **kwargs):
-                x, v, _q = y
-                return all_guards(phase, x, v, memory)[j]
-
-            return fn
-
+        Derivatives (`ForwardMode`) go through diffrax's event location on the dense
+        interpolant; they agree with the exact ones to 1e-3–1e-2 relative only (the
+        known limitation of diffrax issue #729), see the module docstring.
+        """
+        ctx = (phase, memory, args)
         if options.max_step_factor is None:
             dtmax = None
         else:
             base = system.step_size(phase, y0[0], y0[1], memory, args)
-            dtmax = options.max_step_factor * jnp.asarray(base, dtype)
+            dtmax = sg(options.max_step_factor * jnp.asarray(base, dtype))
         controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax)
-        if options.record:
-            saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True)])
-        else:
-            saveat = diffrax.SaveAt(t1=True)
-        return diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field),
-            solver,
+        common = dict(
+            terms=term,
+            solver=solver,
             t0=jnp.zeros((), dtype),
-            t1=jnp.asarray(options.phase_span, dtype),
             dt0=None,
-            y0=y0,
-            saveat=saveat,
             stepsize_controller=controller,
-            event=diffrax.Event(
-                [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
-            ),
-            adjoint=diffrax.ForwardMode(),
             max_steps=options.max_steps_per_phase,
             throw=False,
         )
+        if options.record:
+            saveat = diffrax.SaveAt(
+                subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True)]
+            )
+        else:
+            saveat = diffrax.SaveAt(t1=True)
+        sol = diffrax.diffeqsolve(
+            t1=jnp.asarray(options.phase_span, dtype),
+            y0=y0,
+            args=ctx,
+            saveat=saveat,
+            event=event,
+            adjoint=diffrax.ForwardMode(),
+            **common,
+        )
+        mask = jnp.stack(sol.event_mask)
+        # An event is where a guard triggered (even if Newton's stopping test, on round-off,
+        # did not pass: its last iterate is still the crossing).
+        hit = jnp.any(mask)
+        index = jnp.argmax(mask)
+        ts_end, ys_end = (sol.ts[0], sol.ys[0]) if options.record else (sol.ts, sol.ys)
+        y_end = jax.tree.map(lambda y: y[-1], ys_end)
+        steps = (sol.ts[1], sol.ys[1]) if options.record else None
+        accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
+        return ts_end[-1], y_end, hit, index, accepted, steps
 
     q0 = jnp.zeros((n_int,), dtype)
     status0 = system.status(phase0, x0, v0, memory0, args).astype(jnp.int32)
@@ -211,15 +245,9 @@ def diffrax_solve(
 
     def body(c):
         t, x, v, q, phase, memory, status, k, n_steps, n_rec, bufs = c
-        sol = solve_phase(phase, memory, (x, v, q))
-        ts_end, ys_end = (sol.ts[0], sol.ys[0]) if options.record else (sol.ts, sol.ys)
-        t_end = ts_end[-1]
-        x_end, v_end, q_end = (y[-1] for y in ys_end)
-        mask = jnp.stack(sol.event_mask)
-        # An event is where a guard triggered (even if Newton's stopping test, on round-off,
-        # did not pass: its last iterate is still the crossing).
-        hit = jnp.any(mask)
-        index = jnp.argmax(mask)
+        t_end, (x_end, v_end, q_end), hit, index, accepted, steps = solve_phase(
+            phase, memory, (x, v, q)
+        )
         new_phase, x_jump, v_jump, new_memory = system.jump(
             phase, jnp.minimum(index, system.n_guards - 1), x_end, v_end, memory, args
         )
@@ -231,13 +259,13 @@ def diffrax_solve(
         out_memory = jax.tree.map(lambda p, q_: jnp.where(jumps, p, q_), new_memory, memory)
         out_status = system.status(out_phase, out_x, out_v, out_memory, args).astype(jnp.int32)
         out_status = jnp.where(stops, jnp.int32(stop_status), out_status)
-        accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
         out_t = t + t_end
         if options.record:
             ts_buf, xs_buf, vs_buf, os_buf = bufs
-            step_ts = sol.ts[1]
-            sx, sv, _ = sol.ys[1]
-            valid = step_ts < t_end  # the accepted steps before the event (rest are inf)
+            step_ts, (sx, sv, _) = steps
+            valid = step_ts < lax.stop_gradient(
+                t_end
+            )  # the accepted steps before the event (rest are inf)
             slot = jnp.where(valid, n_rec + 1 + jnp.cumsum(valid) - 1, -1)
             slot = jnp.where(valid, slot, options.record_length)  # out of range: dropped
             obs = jax.vmap(lambda x_, v_: system.observe(phase, x_, v_, memory, args))(
@@ -269,9 +297,7 @@ def diffrax_solve(
             bufs,
         )
 
-    t, x, v, q, phase, memory, status, _k, n_steps, n_rec, bufs = lax.while_loop(
-        cond, body, carry0
-    )
+    t, x, v, q, phase, memory, status, _k, n_steps, n_rec, bufs = lax.while_loop(cond, body, carry0)
     status = jnp.where(status == RUNNING, MAX_STEPS_REACHED, status)
     if options.record:
         idx = jnp.arange(options.record_length)

@@ -55,9 +55,10 @@ R_REF = 0.3e-6
 
 ADHESION_SCALINGS = ("fixed", "proportional")
 
-#: Default Gear steps per contact time for classifying stuck/detached: the error of $e$ is
-#: ~1e-8 here (1e-10 at 400), far below what moves $v_{cs}$ at a relative tolerance of 1e-3.
-VCS_STEPS_PER_CONTACT = 100
+#: Default Gear steps per contact time for classifying stuck/detached: the error of $e$
+#: (against the exact Hertz–Tsuji value) is below 1e-6 at 50 steps, which moves $v_{cs}$ by
+#: ~$|\delta e|/(e(1-e^2)) \approx 3\times10^{-6}$ relative, far below the tolerance of 1e-3.
+VCS_STEPS_PER_CONTACT = 50
 
 #: Batch axis name of the device mesh.
 BATCH_AXIS = "batch"
@@ -208,7 +209,7 @@ def _flat_inputs(params: Params, extra: Sequence[Any] = ()) -> tuple[list[np.nda
 
 
 def _progress(total: int, enabled: bool, desc: str):
-    if not enabled or total <= 1:
+    if not enabled or total <= 1 or jax.process_index() != 0:  # one bar, on the first host
         return None
     try:
         from tqdm.auto import tqdm
@@ -406,8 +407,8 @@ class CriticalVelocity(NamedTuple):
 
     - `v_cs` (m/s): the geometric midpoint of the final bracket, $\sqrt{v_{lo}v_{hi}}$, within
       the relative tolerance; **NaN** unless `status == 0` ("ok").
-    - `lower`, `upper` (m/s): the final bracket, stuck at `lower`, detached at `upper` (the scan's
-      range where no transition was found).
+    - `lower`, `upper` (m/s): the final bracket, stuck at `lower`, detached at `upper`. Above
+      range: `lower = v_max`, `upper = NaN`; below range: `lower = NaN`, `upper = v_min`.
     - `status`: 0 ok, 1 above range (stuck everywhere), 2 below range (detached everywhere),
       3 non-monotone classification in the scan, 4 an undecided impact; `VCS_STATUS_NAMES`.
     - `transitions`: the number of changes stuck↔detached along the scan (1 when monotone).
@@ -451,6 +452,9 @@ def lockstep_bisection(
     holds the change, in $\ln v$, all lanes in lockstep (a `lax.fori_loop`: one classification
     per step, the same compiled body for scan and bisection). Pure JAX: jittable and vmappable.
 
+    Non-monotonicity is detected at the resolution of the scan: a stuck or detached window
+    narrower than one scan cell can go unseen (raise `n_scan` to look closer).
+
     Returns `(lower, upper, status, transitions)` (status codes `VCS_*`).
     """
     log_lo, log_hi = jnp.log(v_min), jnp.log(v_max)
@@ -466,9 +470,10 @@ def lockstep_bisection(
 
     def from_scan(scan_stuck: Array) -> tuple[Array, Array]:
         n_stuck = jnp.sum(scan_stuck, axis=1)
-        j = jnp.clip(n_stuck, 1, n_scan - 1)  # the cell [j-1, j] of a monotone lane
-        rows = jnp.arange(n_lanes)
-        return scan_v[rows, j - 1], scan_v[rows, j]
+        j = jnp.clip(n_stuck, 1, n_scan - 1)[:, None]  # the cell [j-1, j] of a monotone lane
+        lower = jnp.take_along_axis(scan_v, j - 1, axis=1)[:, 0]
+        upper = jnp.take_along_axis(scan_v, j, axis=1)[:, 0]
+        return lower, upper
 
     def body(k: Array, s: State) -> State:
         in_scan = k < n_scan
@@ -561,7 +566,7 @@ def critical_sticking_velocity(
 
     **Arguments:** `model` `"elastic"` | `"elastic-plastic"`; `rtol` relative tolerance on
     $v_{cs}$; `adhesion_scaling` `"fixed"` | `"proportional"` (`scale_adhesion`);
-    `steps_per_contact` for the Gear solve (default 100: the classification needs no more);
+    `steps_per_contact` for the Gear solve (default 50: the classification needs no more);
     `chunk_size` lanes per compiled call (default all; a tqdm bar with `progress=True` when
     there are several chunks); `devices` to shard the lanes over (default all); other keywords
     (`yield_law`, `damping_overlap`, `max_steps`, ...) go to `jaxdem.impact`.

@@ -91,12 +91,14 @@ def scipy_impact(params: dict, v0: float, rtol: float, method: str = "DOP853") -
 # ----------------------------------------------------------------------------------------------
 
 
-def _critical_sticking_velocity():
-    try:
-        from jaxdem import critical_sticking_velocity
-    except ImportError:  # not yet exported by the package
-        from jaxdem._sweep import critical_sticking_velocity
-    return critical_sticking_velocity
+def _api(name: str):
+    import jaxdem
+
+    if hasattr(jaxdem, name):
+        return getattr(jaxdem, name)
+    from jaxdem import _sweep  # not yet exported by the package
+
+    return getattr(_sweep, name)
 
 
 def _limestone_dict(**overrides: float) -> dict:
@@ -109,7 +111,7 @@ def _limestone_dict(**overrides: float) -> dict:
 def fig5_dataset(n_radii: int) -> tuple[float, dict]:
     import jaxdem
 
-    vcs = _critical_sticking_velocity()
+    vcs = _api("critical_sticking_velocity")
 
     radii = np.geomspace(0.1e-6, 1e-6, n_radii)
     alphas = np.array([0.2, 0.3, 0.4, 0.5])
@@ -142,7 +144,6 @@ def accuracy(steps_per_contact: int, rtols: list[float]) -> dict:
 
 
 def throughput(n_batch: int, n_scipy: int, steps_per_contact: int, rtol: float) -> dict:
-    import jax
 
     import jaxdem
 
@@ -152,10 +153,11 @@ def throughput(n_batch: int, n_scipy: int, steps_per_contact: int, rtol: float) 
     alphas = rng.choice([0.2, 0.3, 0.4, 0.5], n_batch)
     params = jaxdem.limestone(r_eff=radii, alpha_d=alphas)
 
+    sweep = _api("sweep")
+
     def run():
-        out = jaxdem.impact(params, v0, "elastic", steps_per_contact=steps_per_contact)
-        jax.block_until_ready(out.restitution)
-        return out
+        # All impacts in one chunk, sharded over every device (one per CPU with --cpu-devices).
+        return sweep(params, v0, "elastic", steps_per_contact=steps_per_contact, chunk_size=None)
 
     t0 = time.perf_counter()
     out = run()
@@ -170,9 +172,9 @@ def throughput(n_batch: int, n_scipy: int, steps_per_contact: int, rtol: float) 
     for i in idx:
         p = _limestone_dict(r_eff=float(radii[i]), alpha_d=float(alphas[i]))
         status, e = scipy_impact(p, float(v0[i]), rtol)
-        agree += (status == "stuck") == bool(out.stuck[i])
-        if status == "detached" and not bool(out.stuck[i]):
-            diffs.append(abs(e - float(out.restitution[i])))
+        agree += (status == "stuck") == bool(out["stuck"][i])
+        if status == "detached" and not bool(out["stuck"][i]):
+            diffs.append(abs(e - float(out["restitution"][i])))
     t_scipy = time.perf_counter() - t0
     jax_rate = n_batch / t_jax
     scipy_rate = n_scipy / t_scipy
@@ -182,8 +184,8 @@ def throughput(n_batch: int, n_scipy: int, steps_per_contact: int, rtol: float) 
         jaxdem_first_call_s=t_first,
         jaxdem_s=t_jax,
         jaxdem_impacts_per_s=jax_rate,
-        jaxdem_mean_steps=float(np.mean(out.n_steps)),
-        jaxdem_max_steps=int(np.max(out.n_steps)),
+        jaxdem_mean_steps=float(np.mean(out["n_steps"])),
+        jaxdem_max_steps=int(np.max(out["n_steps"])),
         scipy_s=t_scipy,
         scipy_impacts_per_s=scipy_rate,
         ratio=jax_rate / scipy_rate,
@@ -196,12 +198,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="small sizes, every part")
     parser.add_argument("--steps-per-contact", type=int, default=100)
-    parser.add_argument("--rtol", type=float, default=1e-9, help="solve_ivp rtol for throughput")
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-8,
+        help="solve_ivp rtol (1e-8: the accuracy of jaxdem at 100 steps)",
+    )
     parser.add_argument("--batch", type=int, default=2048)
     parser.add_argument("--n-scipy", type=int, default=100)
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument(
+        "--cpu-devices",
+        type=int,
+        default=1,
+        metavar="N",
+        help="split the CPU into N XLA devices (one per core) and shard the batch over them",
+    )
     args = parser.parse_args()
     smoke = args.smoke or os.environ.get("JAXDEM_SMOKE") == "1"
+    if args.cpu_devices > 1:  # must be set before jax initialises
+        flags = os.environ.get("XLA_FLAGS", "")
+        os.environ["XLA_FLAGS"] = (
+            f"{flags} --xla_force_host_platform_device_count={args.cpu_devices}".strip()
+        )
 
     import jax
 

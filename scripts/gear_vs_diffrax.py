@@ -60,8 +60,9 @@ def grid(smoke: bool = False):
 def condition_number(params, v0, e):
     r"""$\kappa_e = v_c^2/(e v_0)^2$, the amplification of a relative energy error into e."""
     vc2 = np.asarray(jaxdem.contact_velocity(params, v0)) ** 2
-    e = np.maximum(np.abs(np.asarray(e)), 1e-300)
-    return vc2 / (e * np.asarray(v0)) ** 2
+    e = np.broadcast_to(np.abs(np.asarray(e)), np.shape(v0))
+    kappa = vc2 / (np.where(e > 0, e, 1.0) * np.asarray(v0)) ** 2
+    return np.where(e > 0, kappa, 1.0)
 
 
 def rel_diff(a, b):

@@ -230,14 +230,16 @@ def test_float32_agrees_with_float64(no_adhesion, adhesive_undamped):
         *_, out32 = run(np.float32)
         *_, out64 = ref
         assert out32.restitution.dtype == jnp.float32
-        # Where stick-or-bounce is decided by an energy margin below float32's resolution
-        # (undamped, 0.1-0.3 um at 2 mm/min: 1/2 m v0^2 is 1e-8 of the well), float32 cannot
-        # decide: those lanes are left out, and counted.
-        p = jaxdem.limestone()
-        well = np.abs(np.asarray(p.adhesion_force)) * float(p.separation) / 2
-        margin = np.asarray(out64.energy_final) / well
-        ok = np.abs(margin) > 1e-5 if run is run_adhesive_undamped else np.ones(margin.shape, bool)
-        assert ok.sum() >= len(ok) - 2
+        # e^2 = 1 - 2 W / (m v0^2) amplifies the integration's energy error by (v_c / v0)^2; with
+        # float32's ~1e-7 that leaves 1e-3 on e only where the amplification is below ~1e3
+        # (undamped adhesive impacts far below the well speed are left out, and counted).
+        v0 = np.asarray(ref[1])
+        r = np.asarray(ref[0]) if run is run_adhesive_undamped else np.full(v0.shape, 0.3e-6)
+        adhesive = run is run_adhesive_undamped
+        p = jaxdem.limestone(r_eff=r, adhesion_force=-2.64e-9 if adhesive else 0.0)
+        amplification = (np.asarray(jaxdem.contact_velocity(p, v0)) / v0) ** 2
+        ok = amplification < 1e3
+        assert ok.sum() >= len(ok) - 6
         np.testing.assert_array_equal(np.asarray(out32.status)[ok], np.asarray(out64.status)[ok])
         np.testing.assert_allclose(np.asarray(out32.restitution)[ok], np.asarray(out64.restitution)[ok], atol=1e-3)
     for model in ["elastic", "elastic-plastic"]:

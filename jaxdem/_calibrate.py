@@ -1,0 +1,396 @@
+r"""Calibration: differentiate the impact and fit α_d (and more) to restitution data with optax.
+
+The inverse problem of DEM practice: a measured restitution coefficient $e$ (or a curve
+$e(v_0)$) is given, the damping factor $\alpha_d$ (and possibly $F_{h0}$, $p_f$, ...) is not.
+jaxdem makes it a least-squares problem, minimised by L-BFGS (`optax.lbfgs`, zoom line search)
+on gradients taken *through* the jitted Gear integration.
+
+The residuals $r_i(u) = e(v_{0,i}; p(u)) - e_i$ are differentiated in forward mode (one tangent
+per fitted parameter; `impact(..., autodiff="forward")`) and handed to optax through a
+`custom_vjp`, so a gradient costs $k+1$ solves for $k$ fitted parameters, and the Jacobian $J$
+that the Gauss–Newton uncertainty estimate needs comes for free:
+$\mathrm{cov}(p) \approx s^2 (J^\top J)^{-1}$, $s^2 = \sum r_i^2/(n-k)$.
+
+Positive parameters are fitted in log form ($p = p_0 e^{u}$, $u$ starts at 0 for $\alpha_d$ at
+$\alpha_{d,0}$), which keeps them positive and the problem well scaled.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jax import lax
+
+from ._contact import ContactModel
+from ._impact import DETACHED, ImpactConfig, _common_dtype, _solve
+from ._params import Params, check_params, check_velocity, limestone
+
+Array = jax.Array
+
+#: Parameters that `fit_restitution_curve` can fit, all positive in magnitude (F_h0 by |F_h0|).
+FITTABLE = (
+    "alpha_d",
+    "adhesion_force",
+    "yield_strength",
+    "youngs_modulus",
+    "separation",
+    "kappa_p",
+    "r_eff",
+)
+
+
+class Sensitivity(NamedTuple):
+    """An outcome and its gradient with respect to every parameter (a `Params` of derivatives)
+    and to `v0`. `smooth` is False where the outcome jumps (stuck, or undecided): there the
+    gradient of a stick/detach classification carries no information and is reported as NaN."""
+
+    value: Array
+    gradient: Params
+    d_v0: Array
+    smooth: Array
+    status: Array
+
+
+def _config(model: str, steps_per_contact: int, **options: Any) -> ImpactConfig:
+    return ImpactConfig(
+        model=ContactModel.named(model, **options),
+        steps_per_contact=steps_per_contact,
+        autodiff="forward",
+    )
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _sensitivity(config: ImpactConfig, quantity: str, params: Params, v0: Array):
+    def f(p, v):
+        out = _solve(config, p, v)
+        return out[quantity], (out[quantity], out["status"])
+
+    grads, (value, status) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(params, v0)
+    smooth = status == DETACHED
+    nan = jnp.full_like(value, jnp.nan)
+    gp = jax.tree.map(lambda g: jnp.where(smooth, g, nan), grads[0])
+    gv = jnp.where(smooth, grads[1], nan)
+    return value, gp, gv, smooth, status
+
+
+def sensitivities(
+    params: Params,
+    v0: Any,
+    model: str = "elastic-plastic",
+    quantity: str = "restitution",
+    *,
+    steps_per_contact: int = 400,
+) -> Sensitivity:
+    r"""The gradient of an outcome (`"restitution"`, `"max_overlap"`, `"detachment_overlap"`,
+    `"contact_time"`, `"energy_damping"`, `"energy_plastic"`) with respect to every parameter
+    and to $v_0$, through the jitted Gear integration (forward mode, one tangent per input).
+
+    Scalar `params` and `v0` (vmap this function for batches). Where the impact sticks or is
+    undecided the outcome is a classification, not a smooth function of the parameters:
+    `smooth` is False and the gradient NaN, which says so rather than returning a number that
+    means nothing.
+    """
+    check_params(params)
+    check_velocity(v0)
+    dtype = _common_dtype(params, v0)
+    params = Params(*(jnp.asarray(x, dtype) for x in params))
+    value, gp, gv, smooth, status = _sensitivity(
+        _config(model, steps_per_contact), quantity, params, jnp.asarray(v0, dtype)
+    )
+    return Sensitivity(value, gp, gv, smooth, status.astype(jnp.int32))
+
+
+# ----------------------------------------------------------------------------------------------
+# Least squares by optax L-BFGS with forward-mode residual Jacobians.
+
+
+#: Fitted damping factors are kept in (0, ALPHA_MAX): e(2) = 0.002 without adhesion, and near
+#: sqrt(5) the Hertz-Tsuji impact stops rebounding at all.
+ALPHA_MAX = 2.0
+
+
+def _alpha_from(u: Array) -> Array:
+    return ALPHA_MAX * jax.nn.sigmoid(u)
+
+
+def _alpha_to(alpha: Array) -> Array:
+    x = alpha / ALPHA_MAX
+    return jnp.log(x) - jnp.log1p(-x)
+
+
+def _log_restitution(e: Array) -> Array:
+    """ln e, nearly linear in alpha_d (ln e = -pi a / sqrt(5 - a^2) without adhesion): the
+    residual that makes the 1-D fit well conditioned. A stuck impact (e = 0) maps to ln 1e-6."""
+    return jnp.log(jnp.maximum(e, 1e-6))
+
+
+class _Fit(NamedTuple):
+    u: Array
+    loss: Array
+    history: Array
+    iterations: Array
+
+
+def _with_forward_jacobian(fun):
+    """`fun(u, data) -> r` as a function whose reverse-mode derivative in `u` is taken in
+    forward mode (`jacfwd`, one tangent per fitted parameter), so that optax's line search can
+    `value_and_grad` through the Gear while-loop (which has no reverse mode of its own)."""
+
+    @jax.custom_vjp
+    def residual(u, data):
+        return fun(u, data)
+
+    def fwd(u, data):
+        return fun(u, data), (u, data)
+
+    def bwd(res, g):
+        u, data = res
+        jac = jax.jacfwd(fun)(u, data)
+        return jnp.tensordot(g, jac, axes=g.ndim), jax.tree.map(jnp.zeros_like, data)
+
+    residual.defvjp(fwd, bwd)
+    return residual
+
+
+def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
+    """Minimise $\tfrac12|r(u)|^2$ by `optax.lbfgs` (zoom line search), stopping when the loss
+    falls below `tol` or after `max_iter` iterations."""
+    residual = _with_forward_jacobian(residual)
+
+    def loss(u):
+        r = residual(u, data)
+        return 0.5 * jnp.sum(r**2)
+
+    opt = optax.lbfgs()
+    value_and_grad = optax.value_and_grad_from_state(loss)
+
+    def cond(c):
+        u, state, i, hist = c
+        return (i < max_iter) & (hist[jnp.maximum(i - 1, 0)] > tol)
+
+    def body(c):
+        u, state, i, hist = c
+        value, grad = value_and_grad(u, state=state)
+        updates, state = opt.update(grad, state, u, value=value, grad=grad, value_fn=loss)
+        u = optax.apply_updates(u, updates)
+        return u, state, i + 1, hist.at[i].set(value)
+
+    hist0 = jnp.full((max_iter,), jnp.inf, u0.dtype)
+    u, state, n, hist = lax.while_loop(cond, body, (u0, opt.init(u0), jnp.asarray(0), hist0))
+    final = loss(u)
+    hist = jnp.where(jnp.arange(max_iter) < n, hist, final)
+    return _Fit(u, final, hist, n)
+
+
+# ----------------------------------------------------------------------------------------------
+# alpha_d from one restitution coefficient.
+
+
+class DampingFit(NamedTuple):
+    """Result of `calibrate_damping`: the fitted `alpha_d`, the `restitution` it gives, the
+    `iterations` and `loss` of L-BFGS, the loss `history`, and `converged`
+    ($|e - e^*| \\le$ `tol_restitution`)."""
+
+    alpha_d: Array
+    restitution: Array
+    iterations: Array
+    loss: Array
+    history: Array
+    converged: Array
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array, max_iter: int):
+    def residual(u, data):
+        p, v, e_star = data
+        q = p._replace(alpha_d=_alpha_from(u[0]))
+        return jnp.stack([_log_restitution(_solve(config, q, v)["restitution"]) - jnp.log(e_star)])
+
+    def one(p, v, e_star):
+        u0 = jnp.stack([_alpha_to(p.alpha_d)])
+        fit = _lbfgs(residual, u0, (p, v, e_star), max_iter, 1e-24)
+        alpha = _alpha_from(fit.u[0])
+        e = _solve(config, p._replace(alpha_d=alpha), v)["restitution"]
+        return alpha, e, fit.iterations, fit.loss, fit.history
+
+    return jax.vmap(one)(params, v0, target)
+
+
+def calibrate_damping(
+    target: Any,
+    params: Params | None = None,
+    v0: Any = 1.0,
+    model: str = "elastic-plastic",
+    *,
+    alpha_d0: float = 0.3,
+    steps_per_contact: int = 400,
+    max_iter: int = 40,
+    tol_restitution: float = 1e-6,
+) -> DampingFit:
+    r"""The damping factor $\alpha_d$ at which an impact at `v0` (m/s) has restitution `target`.
+
+    Minimises $\tfrac12(e(\alpha_d) - e^*)^2$ by `optax.lbfgs` with gradients through the Gear
+    integration, from `alpha_d0`. `target` may be an array: every target is fitted in one
+    vmapped call (so may `v0`, broadcast against it). `params` defaults to `jaxdem.limestone()`
+    (its `alpha_d` is ignored). Without adhesion the answer is the exact
+    $\alpha_d = -\sqrt5\ln e/\sqrt{\ln^2e+\pi^2}$ (Antypov & Elliott 2011), independent of `v0`.
+
+    A target the model cannot reach (above the restitution at $\alpha_d = 0$, which plastic and
+    adhesive losses cap, or a sticking impact) comes back with `converged = False`.
+    """
+    params = limestone() if params is None else params
+    check_params(params)
+    check_velocity(v0)
+    t = np.asarray(target, dtype=float)
+    if not np.all(np.isfinite(t)) or np.any((t <= 0) | (t >= 1)):
+        raise ValueError(f"target restitution must be in (0, 1), got {target!r}")
+    if not 0 < alpha_d0 < ALPHA_MAX:
+        raise ValueError(f"alpha_d0 must be in (0, {ALPHA_MAX}), got {alpha_d0!r}")
+    dtype = _common_dtype(params, v0)
+    shape = np.broadcast_shapes(t.shape, np.shape(v0))
+    flat_t = jnp.asarray(np.broadcast_to(t, shape).reshape(-1), dtype)
+    flat_v = jnp.asarray(np.broadcast_to(np.asarray(v0, float), shape).reshape(-1), dtype)
+    n = flat_t.shape[0]
+    p = Params(*(jnp.broadcast_to(jnp.asarray(x, dtype), (n,)) for x in params))
+    p = p._replace(alpha_d=jnp.full((n,), alpha_d0, dtype))
+    alpha, e, iters, loss, hist = _fit_damping(
+        _config(model, steps_per_contact), p, flat_v, flat_t, int(max_iter)
+    )
+    converged = jnp.abs(e - flat_t) <= tol_restitution
+
+    def r(x):
+        return x.reshape(shape + x.shape[1:])
+
+    return DampingFit(r(alpha), r(e), r(iters), r(loss), r(hist), r(converged))
+
+
+# ----------------------------------------------------------------------------------------------
+# A restitution curve e(v0): several parameters, with uncertainties.
+
+
+class CurveFit(NamedTuple):
+    """Result of `fit_restitution_curve` (SI units).
+
+    - `params`: the fitted `Params`; `names`: the fitted fields; `values`: their values;
+    - `std`: 1-sigma uncertainties from the Gauss–Newton covariance $s^2(J^\\top J)^{-1}$,
+      $s^2 = \\sum r^2/(n-k)$ (or `sigma^2` if the data's error is given);
+    - `covariance` of the fitted values; `jacobian` $\\partial e_i/\\partial p_j$;
+    - `loss`, `history` (loss per L-BFGS iteration), `iterations`, `restitution` (fitted curve),
+      `status` of each impact at the fit.
+    """
+
+    params: Params
+    names: tuple[str, ...]
+    values: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    jacobian: np.ndarray
+    loss: float
+    history: np.ndarray
+    iterations: int
+    restitution: np.ndarray
+    status: np.ndarray
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 5))
+def _fit_curve(config, names, params, v0, e_data, max_iter):
+    scale = jnp.stack([jnp.abs(getattr(params, n)) for n in names])
+    sign = jnp.stack([jnp.sign(getattr(params, n)) for n in names])
+    is_alpha = jnp.asarray([n == "alpha_d" for n in names])
+
+    def build(u, p):
+        values = jnp.where(is_alpha, _alpha_from(u), sign * scale * jnp.exp(u))
+        return p._replace(**{n: values[i] for i, n in enumerate(names)})
+
+    def residual_fn(u, data):
+        p, v, e = data
+        q = build(u, p)
+        return jax.vmap(lambda vi: _solve(config, q, vi)["restitution"])(v) - e
+
+    residual = residual_fn
+    u0 = jnp.where(is_alpha, _alpha_to(params.alpha_d), 0.0).astype(v0.dtype)
+    fit = _lbfgs(residual, u0, (params, v0, e_data), max_iter, 1e-30)
+    q = build(fit.u, params)
+
+    def curve(values):
+        qq = q._replace(**{n: values[i] for i, n in enumerate(names)})
+        return jax.vmap(lambda vi: _solve(config, qq, vi)["restitution"])(v0)
+
+    values = jnp.stack([getattr(q, n) for n in names])
+    jac = jax.jacfwd(curve)(values)
+    status = jax.vmap(lambda vi: _solve(config, q, vi)["status"])(v0)
+    return values, jac, curve(values), status, fit.loss, fit.history, fit.iterations
+
+
+def fit_restitution_curve(
+    v0: Any,
+    restitution: Any,
+    params: Params | None = None,
+    model: str = "elastic-plastic",
+    *,
+    fit: tuple[str, ...] = ("alpha_d", "adhesion_force", "yield_strength"),
+    sigma: float | None = None,
+    steps_per_contact: int = 400,
+    max_iter: int = 60,
+) -> CurveFit:
+    r"""Fit parameters (default $\alpha_d$, $F_{h0}$, $p_f$) to a measured curve $e(v_0)$.
+
+    `v0` (m/s) and `restitution` are 1-D arrays of the same length $n > k$; every point must be
+    a detaching impact. `params` (default `limestone()`) supplies the starting values and the
+    fixed parameters. Minimises $\tfrac12\sum_i (e(v_{0,i}) - e_i)^2$ by `optax.lbfgs`; returns
+    the values with Gauss–Newton 1-sigma uncertainties (see `CurveFit`). `sigma`, if given, is
+    the standard error of each data point; otherwise it is estimated from the residuals.
+    """
+    params = limestone() if params is None else params
+    check_params(params)
+    bad = [n for n in fit if n not in FITTABLE]
+    if bad or not fit:
+        raise ValueError(f"fit must name parameters from {FITTABLE}, got {fit!r}")
+    v = np.asarray(v0, dtype=float)
+    e = np.asarray(restitution, dtype=float)
+    if v.ndim != 1 or v.shape != e.shape or v.size <= len(fit):
+        raise ValueError(
+            f"v0 and restitution must be 1-D of the same length > {len(fit)} (the number of "
+            f"fitted parameters), got shapes {v.shape} and {e.shape}"
+        )
+    check_velocity(v)
+    if not np.all(np.isfinite(e)) or np.any((e <= 0) | (e >= 1)):
+        raise ValueError("restitution data must be in (0, 1) (detaching impacts)")
+    dtype = _common_dtype(params, v)
+    p = Params(*(jnp.asarray(x, dtype) for x in params))
+    if any(float(getattr(p, n)) == 0 for n in fit):
+        raise ValueError(
+            f"the starting values of {fit} must be non-zero (they are fitted in log form)"
+        )
+    values, jac, curve, status, loss, hist, iters = _fit_curve(
+        _config(model, steps_per_contact),
+        tuple(fit),
+        p,
+        jnp.asarray(v, dtype),
+        jnp.asarray(e, dtype),
+        int(max_iter),
+    )
+    jac = np.asarray(jac)
+    resid = np.asarray(curve) - e
+    dof = v.size - len(fit)
+    s2 = float(sigma) ** 2 if sigma is not None else float(np.sum(resid**2) / dof)
+    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    fitted = p._replace(**{n: values[i] for i, n in enumerate(fit)})
+    return CurveFit(
+        params=fitted,
+        names=tuple(fit),
+        values=np.asarray(values),
+        std=np.sqrt(np.diag(cov)),
+        covariance=cov,
+        jacobian=jac,
+        loss=float(loss),
+        history=np.asarray(hist)[: max(int(iters), 1)],
+        iterations=int(iters),
+        restitution=np.asarray(curve),
+        status=np.asarray(status).astype(int),
+    )
