@@ -64,18 +64,32 @@ def _config(model: str, steps_per_contact: int, **options: Any) -> ImpactConfig:
     )
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1))
-def _sensitivity(config: ImpactConfig, quantity: str, params: Params, v0: Array):
+#: The smooth outcomes `sensitivities` differentiates.
+QUANTITIES = (
+    "restitution",
+    "max_overlap",
+    "detachment_overlap",
+    "contact_time",
+    "energy_damping",
+    "energy_plastic",
+)
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _sensitivity(config: ImpactConfig, params: Params, v0: Array):
+    """Every quantity of `QUANTITIES` and its Jacobian (one forward-mode pass, 13 tangents)."""
+
     def f(p, v):
         out = _solve(config, p, v)
-        return out[quantity], (out[quantity], out["status"])
+        values = jnp.stack([out[q] for q in QUANTITIES])
+        return values, (values, out["status"])
 
-    grads, (value, status) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(params, v0)
+    grads, (values, status) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(params, v0)
     smooth = status == DETACHED
-    nan = jnp.full_like(value, jnp.nan)
+    nan = jnp.full_like(values, jnp.nan)
     gp = jax.tree.map(lambda g: jnp.where(smooth, g, nan), grads[0])
     gv = jnp.where(smooth, grads[1], nan)
-    return value, gp, gv, smooth, status
+    return values, gp, gv, smooth, status
 
 
 def sensitivities(
@@ -97,17 +111,26 @@ def sensitivities(
     """
     check_params(params)
     check_velocity(v0)
+    if quantity not in QUANTITIES:
+        raise ValueError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
+    k = QUANTITIES.index(quantity)
     dtype = _common_dtype(params, v0)
     params = Params(*(jnp.asarray(x, dtype) for x in params))
-    value, gp, gv, smooth, status = _sensitivity(
-        _config(model, steps_per_contact), quantity, params, jnp.asarray(v0, dtype)
+    values, gp, gv, smooth, status = _sensitivity(
+        _config(model, steps_per_contact), params, jnp.asarray(v0, dtype)
     )
-    return Sensitivity(value, gp, gv, smooth, status.astype(jnp.int32))
+    return Sensitivity(
+        values[k], jax.tree.map(lambda g: g[k], gp), gv[k], smooth, status.astype(jnp.int32)
+    )
 
 
 # ----------------------------------------------------------------------------------------------
 # Least squares by optax L-BFGS with forward-mode residual Jacobians.
 
+
+#: Gear steps per contact time in the fits: the error on e is ~1e-8 there (MODEL.md §5 check),
+#: far below any measurement's, and each iteration costs 4x less than at the default 400.
+CALIBRATION_STEPS = 100
 
 #: Fitted damping factors are kept in (0, ALPHA_MAX): e(2) = 0.002 without adhesion, and near
 #: sqrt(5) the Hertz-Tsuji impact stops rebounding at all.
@@ -171,7 +194,11 @@ def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
 
     def cond(c):
         u, state, i, hist = c
-        return (i < max_iter) & (hist[jnp.maximum(i - 1, 0)] > tol)
+        last = hist[jnp.maximum(i - 1, 0)]
+        before = hist[jnp.maximum(i - 2, 0)]
+        # Stop on a loss below `tol`, or once an iteration no longer lowers it by 1e-10 of itself.
+        stalled = (i >= 2) & (before - last <= 1e-10 * last)
+        return (i < max_iter) & (last > tol) & ~stalled
 
     def body(c):
         u, state, i, hist = c
@@ -228,7 +255,7 @@ def calibrate_damping(
     model: str = "elastic-plastic",
     *,
     alpha_d0: float = 0.3,
-    steps_per_contact: int = 400,
+    steps_per_contact: int = CALIBRATION_STEPS,
     max_iter: int = 40,
     tol_restitution: float = 1e-6,
 ) -> DampingFit:
@@ -297,8 +324,8 @@ class CurveFit(NamedTuple):
     status: np.ndarray
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 5))
-def _fit_curve(config, names, params, v0, e_data, max_iter):
+@functools.partial(jax.jit, static_argnums=(0, 1, 6))
+def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
     scale = jnp.stack([jnp.abs(getattr(params, n)) for n in names])
     sign = jnp.stack([jnp.sign(getattr(params, n)) for n in names])
     is_alpha = jnp.asarray([n == "alpha_d" for n in names])
@@ -308,13 +335,13 @@ def _fit_curve(config, names, params, v0, e_data, max_iter):
         return p._replace(**{n: values[i] for i, n in enumerate(names)})
 
     def residual_fn(u, data):
-        p, v, e = data
+        p, v, e, w = data
         q = build(u, p)
-        return jax.vmap(lambda vi: _solve(config, q, vi)["restitution"])(v) - e
+        return (jax.vmap(lambda vi: _solve(config, q, vi)["restitution"])(v) - e) * w
 
     residual = residual_fn
     u0 = jnp.where(is_alpha, _alpha_to(params.alpha_d), 0.0).astype(v0.dtype)
-    fit = _lbfgs(residual, u0, (params, v0, e_data), max_iter, 1e-30)
+    fit = _lbfgs(residual, u0, (params, v0, e_data, weights), max_iter, 1e-30)
     q = build(fit.u, params)
 
     def curve(values):
@@ -334,17 +361,21 @@ def fit_restitution_curve(
     model: str = "elastic-plastic",
     *,
     fit: tuple[str, ...] = ("alpha_d", "adhesion_force", "yield_strength"),
-    sigma: float | None = None,
-    steps_per_contact: int = 400,
+    sigma: Any = None,
+    relative: bool = False,
+    steps_per_contact: int = CALIBRATION_STEPS,
     max_iter: int = 60,
 ) -> CurveFit:
     r"""Fit parameters (default $\alpha_d$, $F_{h0}$, $p_f$) to a measured curve $e(v_0)$.
 
     `v0` (m/s) and `restitution` are 1-D arrays of the same length $n > k$; every point must be
     a detaching impact. `params` (default `limestone()`) supplies the starting values and the
-    fixed parameters. Minimises $\tfrac12\sum_i (e(v_{0,i}) - e_i)^2$ by `optax.lbfgs`; returns
-    the values with Gauss–Newton 1-sigma uncertainties (see `CurveFit`). `sigma`, if given, is
-    the standard error of each data point; otherwise it is estimated from the residuals.
+    fixed parameters. Minimises $\tfrac12\sum_i w_i^2(e(v_{0,i}) - e_i)^2$ by `optax.lbfgs`
+    and returns the values with Gauss–Newton 1-sigma uncertainties (see `CurveFit`).
+
+    Weights: `sigma` (a number or one per point) is the standard error of the data, $w = 1/\sigma$;
+    `relative=True` takes errors proportional to $e$ ($w = 1/e_i$, e.g. "1 % noise"); with
+    neither, equal weights and an error estimated from the residuals, $s^2 = \sum r^2/(n-k)$.
     """
     params = limestone() if params is None else params
     check_params(params)
@@ -367,19 +398,30 @@ def fit_restitution_curve(
         raise ValueError(
             f"the starting values of {fit} must be non-zero (they are fitted in log form)"
         )
+    if sigma is not None:
+        sig = np.broadcast_to(np.asarray(sigma, dtype=float), e.shape)
+        if not np.all(np.isfinite(sig) & (sig > 0)):
+            raise ValueError(f"sigma must be > 0, got {sigma!r}")
+        w = 1.0 / sig
+    else:
+        w = 1.0 / e if relative else np.ones_like(e)
     values, jac, curve, status, loss, hist, iters = _fit_curve(
         _config(model, steps_per_contact),
         tuple(fit),
         p,
         jnp.asarray(v, dtype),
         jnp.asarray(e, dtype),
+        jnp.asarray(w, dtype),
         int(max_iter),
     )
-    jac = np.asarray(jac)
-    resid = np.asarray(curve) - e
+    jac = np.asarray(jac) * w[:, None]  # weighted Jacobian of the residuals
+    resid = (np.asarray(curve) - e) * w
     dof = v.size - len(fit)
-    s2 = float(sigma) ** 2 if sigma is not None else float(np.sum(resid**2) / dof)
-    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    s2 = 1.0 if sigma is not None else float(np.sum(resid**2) / dof)
+    # Gauss-Newton covariance, formed in relative units (the columns of J differ by 1e17).
+    scale = np.abs(np.asarray(values))
+    jr = jac * scale
+    cov = s2 * np.linalg.inv(jr.T @ jr) * np.outer(scale, scale)
     fitted = p._replace(**{n: values[i] for i, n in enumerate(fit)})
     return CurveFit(
         params=fitted,

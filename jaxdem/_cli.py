@@ -161,6 +161,12 @@ def _add_impact(sub) -> None:
         help="impact velocity at the edge of the attraction range (m/s, > 0)",
     )
     add_model_arguments(p)
+    p.add_argument(
+        "--solver",
+        choices=["gear", "diffrax"],
+        default="gear",
+        help="integrator: gear (default) or the independent diffrax reference",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
     p.add_argument(
         "--plot",
@@ -182,6 +188,7 @@ def _run_impact(args: argparse.Namespace) -> int:
     options = model_options(args)
     if args.plot is not None and not args.plot.lower().endswith(".png"):
         raise UserError(f"--plot must name a .png file, got {args.plot!r}")
+    options["solver"] = args.solver
     out = impact(params, args.v0, trajectory=args.plot is not None, **options)
     status = STATUS_NAMES[int(np.asarray(out.status))]
     result = {"status": status}
@@ -220,17 +227,96 @@ def _run_impact(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------------------------
+# jaxdem calibrate
+
+
+def _add_calibrate(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="fit the damping factor alpha_d to a restitution coefficient",
+        description="Find alpha_d such that an impact at --v0 has the target restitution "
+        "(gradient-based, optax L-BFGS through the Gear integration).",
+    )
+    p.add_argument(
+        "--target-restitution",
+        type=_float,
+        required=True,
+        metavar="E",
+        help="target coefficient of restitution, in (0, 1)",
+    )
+    p.add_argument(
+        "--v0",
+        type=_float,
+        default=1.0,
+        metavar="V",
+        help="impact velocity of the measurement (m/s, default 1)",
+    )
+    add_model_arguments(p)
+    p.add_argument(
+        "--alpha-d0",
+        type=_float,
+        default=0.3,
+        metavar="A",
+        help="starting value of alpha_d (default 0.3)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
+    p.set_defaults(run=_run_calibrate)
+
+
+def _run_calibrate(args: argparse.Namespace) -> int:
+    from ._calibrate import calibrate_damping
+    from ._params import check_velocity
+
+    params = params_from_args(args)
+    check_velocity(args.v0)
+    if not 0 < args.target_restitution < 1:
+        raise UserError(f"--target-restitution must be in (0, 1), got {args.target_restitution:g}")
+    options = model_options(args)
+    for key in ("yield_law", "damping_overlap"):
+        if options[key] != ("continuous" if key == "yield_law" else "elastic"):
+            raise UserError(f"calibrate supports the default --{key.replace('_', '-')} only")
+        options.pop(key)
+    fit = calibrate_damping(
+        args.target_restitution,
+        params,
+        args.v0,
+        options["model"],
+        alpha_d0=args.alpha_d0,
+        steps_per_contact=options["steps_per_contact"],
+    )
+    result = {
+        "alpha_d": json_number(fit.alpha_d),
+        "restitution": json_number(fit.restitution),
+        "target_restitution": args.target_restitution,
+        "converged": bool(fit.converged),
+        "iterations": int(fit.iterations),
+        "loss": json_number(fit.loss),
+    }
+    if args.json:
+        print_json({**result, "v0": args.v0, **options, "params": params_dict(params)})
+        return 0 if result["converged"] else 1
+    status = "converged" if result["converged"] else "NOT converged (target unreachable?)"
+    print(
+        f"alpha_d = {result['alpha_d']:.6f} gives e = {result['restitution']:.6f} "
+        f"(target {args.target_restitution:g}) at v0 = {args.v0:g} m/s, {options['model']}: "
+        f"{status}, {result['iterations']} iterations"
+    )
+    return 0 if result["converged"] else 1
+
+
+# ----------------------------------------------------------------------------------------------
 
 #: Subcommands: each adds its parser with `add(subparsers)` and sets `run`.
-COMMANDS: list[Callable[[Any], None]] = [_add_impact]
+COMMANDS: list[Callable[[Any], None]] = [_add_impact, _add_calibrate]
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="jaxdem", description=__doc__.splitlines()[0])
     from . import __version__
+    from ._cli_reproduce import add_reproduce
     from ._cli_sweep import add_sweep, add_vcs
 
-    for add in (add_sweep, add_vcs):
+    for add in (add_sweep, add_vcs, add_reproduce):
         if add not in COMMANDS:
             COMMANDS.append(add)
 

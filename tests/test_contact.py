@@ -73,7 +73,9 @@ def test_force_continuous_at_yield_turning_point_and_h_a(seed):
     assert bool(jnp.all((h_a > 0) & (h_a < h_u)))
     f_load = law.adhesion_force + contact.loading_spring(h_u, law, EP)
     f_unload = contact.unloading_force(h_u, h_a, law)
-    np.testing.assert_allclose(f_unload, f_load, rtol=1e-10, atol=1e-14 * float(jnp.max(jnp.abs(f_load))))
+    np.testing.assert_allclose(
+        f_unload, f_load, rtol=1e-10, atol=1e-14 * float(jnp.max(jnp.abs(f_load)))
+    )
     # ... and matches an independent bisection of the same equation.
     for i in range(0, h_y.shape[0], 8):
         c = si_constants(jaxdem.Params(*(np.broadcast_to(x, h_y.shape)[i] for x in p)))
@@ -81,7 +83,9 @@ def test_force_continuous_at_yield_turning_point_and_h_a(seed):
     # At h_A: the unloading curve meets the adhesion limit (eq. 9), which eq. 10 continues.
     at_h_a = contact.unloading_force(h_a, h_a, law)
     limit = contact.adhesion_limit(h_a, law.adhesion_force, law.limit_slope)
-    detach = contact.detachment_adhesion(h_a, h_a, law.adhesion_force, law.separation, law.limit_slope)
+    detach = contact.detachment_adhesion(
+        h_a, h_a, law.adhesion_force, law.separation, law.limit_slope
+    )
     np.testing.assert_allclose(at_h_a, limit, rtol=1e-12)
     np.testing.assert_allclose(detach, limit, rtol=1e-12)
 
@@ -98,9 +102,13 @@ def test_force_steps_by_quarter_f_h0_at_range_edge():
     # -P/8 with P = pi R p_f kappa_p h_A).
     h_a = law.yield_overlap
     h_edge = h_a + a * (1 - 1e-9)  # just inside: h_a + a - h_a rounds either way
-    edge = contact.detachment_adhesion(h_edge, h_a, law.adhesion_force, law.separation, law.limit_slope)
+    edge = contact.detachment_adhesion(
+        h_edge, h_a, law.adhesion_force, law.separation, law.limit_slope
+    )
     np.testing.assert_allclose(edge, law.adhesion_force / 4 - law.limit_slope * h_a / 8, rtol=1e-6)
-    beyond = contact.detachment_adhesion(h_a + a * 1.001, h_a, law.adhesion_force, law.separation, law.limit_slope)
+    beyond = contact.detachment_adhesion(
+        h_a + a * 1.001, h_a, law.adhesion_force, law.separation, law.limit_slope
+    )
     np.testing.assert_array_equal(beyond, 0.0)
 
 
@@ -124,13 +132,17 @@ def test_eq_8_and_10_match_independent_formulas():
     )
     # With h_A = 0 eq. 10 is eq. 8.
     np.testing.assert_allclose(
-        contact.detachment_adhesion(jnp.asarray(h), 0.0, law.adhesion_force, law.separation, law.limit_slope),
+        contact.detachment_adhesion(
+            jnp.asarray(h), 0.0, law.adhesion_force, law.separation, law.limit_slope
+        ),
         np_jump_in(h, c),
         rtol=1e-12,
     )
     hl = np.linspace(0, 5 * c["h_y"], 9)
     np.testing.assert_allclose(
-        law.adhesion_force + contact.loading_spring(jnp.asarray(hl), law, EP), np_loading_force(hl, c), rtol=1e-12
+        law.adhesion_force + contact.loading_spring(jnp.asarray(hl), law, EP),
+        np_loading_force(hl, c),
+        rtol=1e-12,
     )
 
 
@@ -139,7 +151,9 @@ def test_elastic_model_has_no_yield_and_h_a_zero():
     law = jaxdem.contact_law(p)
     h = 100 * law.yield_overlap
     np.testing.assert_array_equal(contact.detachment_overlap(h, law, EL), 0.0)
-    np.testing.assert_allclose(contact.loading_spring(h, law, EL), law.stiffness * h**1.5, rtol=1e-12)
+    np.testing.assert_allclose(
+        contact.loading_spring(h, law, EL), law.stiffness * h**1.5, rtol=1e-12
+    )
     # Below yield the elastic-plastic model also keeps h_A = 0 exactly.
     np.testing.assert_array_equal(contact.detachment_overlap(0.5 * law.yield_overlap, law, EP), 0.0)
 
@@ -163,12 +177,19 @@ def test_potential_is_the_integral_of_the_conservative_force():
     edge = h_a - sep
     for h in [edge + 0.3 * sep, h_a - 1e-3 * sep, h_a + 0.2 * (h_u - h_a), h_u]:
         pieces = [edge, min(h, h_a), h] if h > h_a else [edge, h]
-        work = sum(quad(force, lo, hi, epsabs=0, epsrel=1e-12, limit=200)[0] for lo, hi in zip(pieces[:-1], pieces[1:], strict=False) if hi > lo)
+        work = sum(
+            quad(force, lo, hi, epsabs=0, epsrel=1e-12, limit=200)[0]
+            for lo, hi in zip(pieces[:-1], pieces[1:], strict=False)
+            if hi > lo
+        )
         u = float(contact.potential_energy(jnp.asarray(h), hist, law))
         assert u == pytest.approx(work, rel=1e-8)
 
 
-@pytest.mark.parametrize("model", [EL, EP, EP_PRINTED, jaxdem.ContactModel.named("elastic-plastic", damping_overlap="total")])
+@pytest.mark.parametrize(
+    "model",
+    [EL, EP, EP_PRINTED, jaxdem.ContactModel.named("elastic-plastic", damping_overlap="total")],
+)
 def test_every_branch_is_finite_with_finite_gradients(model):
     """Every phase formula at every overlap, including the awkward points 0, h_A, h_Y, the edge."""
     p = jaxdem.limestone()
@@ -190,7 +211,9 @@ def test_every_branch_is_finite_with_finite_gradients(model):
             assert bool(jnp.all(jnp.isfinite(f)))
             dh = jax.vmap(jax.grad(lambda h: total(h, hdot, phase, law)))(hs)
             assert bool(jnp.all(jnp.isfinite(dh)))
-            dlaw = jax.vmap(jax.grad(lambda lw, h: total(h, hdot, phase, lw)), in_axes=(None, 0))(law, hs)
+            dlaw = jax.vmap(jax.grad(lambda lw, h: total(h, hdot, phase, lw)), in_axes=(None, 0))(
+                law, hs
+            )
             assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(dlaw))
     # The h_A solve too, from h_U = 0 (no contact) up.
     d = jax.vmap(jax.grad(lambda h: contact.detachment_overlap(h, law, model)))(jnp.abs(hs))

@@ -68,7 +68,9 @@ def _restitution(dt):
 @jax.jit
 def _restitution_plain(dt):
     opts = GearOptions(locate_events=False)
-    sol = gear_solve(SpringDashpot(), jnp.asarray(-0.3), jnp.asarray(1.0), FLIGHT, (), (K, C, dt), opts)
+    sol = gear_solve(
+        SpringDashpot(), jnp.asarray(-0.3), jnp.asarray(1.0), FLIGHT, (), (K, C, dt), opts
+    )
     return -sol.v, sol.status
 
 

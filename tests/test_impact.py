@@ -194,7 +194,9 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
     via_jit = jax.jit(f)(jnp.asarray(alpha[3]), jnp.asarray(v0[3]))
     assert float(via_jit) == pytest.approx(batched[3], rel=1e-12)
     # vmap over a whole parameter pytree (here the radius and the density).
-    params = jaxdem.limestone(adhesion_force=0.0, r_eff=jnp.array([0.1e-6, 1e-6]), density=jnp.array([1000.0, 5000.0]))
+    params = jaxdem.limestone(
+        adhesion_force=0.0, r_eff=jnp.array([0.1e-6, 1e-6]), density=jnp.array([1000.0, 5000.0])
+    )
     params = jax.tree.map(lambda x: jnp.broadcast_to(x, (2,)), params)
     e = jax.vmap(lambda q: jaxdem.impact(q, 1.0, "elastic").restitution)(params)
     np.testing.assert_allclose(e, antypov_elliott_restitution(0.2), atol=2e-4)
@@ -209,9 +211,19 @@ def test_grad_of_restitution_matches_central_difference(model):
         return jaxdem.impact(q, v, model).restitution
 
     grads, dv = jax.grad(e_of, argnums=(0, 1))(p, v0)
-    checked = ["alpha_d"] if model == "elastic" else [
-        "alpha_d", "youngs_modulus", "adhesion_force", "separation", "yield_strength", "kappa_p", "r_eff"
-    ]
+    checked = (
+        ["alpha_d"]
+        if model == "elastic"
+        else [
+            "alpha_d",
+            "youngs_modulus",
+            "adhesion_force",
+            "separation",
+            "yield_strength",
+            "kappa_p",
+            "r_eff",
+        ]
+    )
     for name in checked:
         x = float(getattr(p, name))
         d = 1e-5 * abs(x)
@@ -241,7 +253,9 @@ def test_float32_agrees_with_float64(no_adhesion, adhesive_undamped):
         ok = amplification < 1e3
         assert ok.sum() >= len(ok) - 6
         np.testing.assert_array_equal(np.asarray(out32.status)[ok], np.asarray(out64.status)[ok])
-        np.testing.assert_allclose(np.asarray(out32.restitution)[ok], np.asarray(out64.restitution)[ok], atol=1e-3)
+        np.testing.assert_allclose(
+            np.asarray(out32.restitution)[ok], np.asarray(out64.restitution)[ok], atol=1e-3
+        )
     for model in ["elastic", "elastic-plastic"]:
         *_, out32 = run_limestone(np.float32, model)
         *_, out64 = run_limestone(np.float64, model)
@@ -253,7 +267,9 @@ def test_float32_agrees_with_float64(no_adhesion, adhesive_undamped):
 def test_sphere_pair_and_wall_geometry():
     p = jaxdem.limestone()
     pair = jaxdem.sphere_pair(p, 1.2e-6, 1.2e-6)
-    assert float(pair.r_eff) == pytest.approx(0.6e-6) and float(pair.mass_factor) == pytest.approx(4.0)
+    assert float(pair.r_eff) == pytest.approx(0.6e-6) and float(pair.mass_factor) == pytest.approx(
+        4.0
+    )
     m1, m2 = (4 / 3 * math.pi * 2710 * r**3 for r in (1e-6, 3e-6))
     unequal = jaxdem.sphere_pair(p, 1e-6, 3e-6)
     assert float(unequal.r_eff) == pytest.approx(0.75e-6)
@@ -317,7 +333,16 @@ def test_bad_parameters_are_refused_by_the_cli(capsys, name, value, word):
     assert len(err.strip().splitlines()) == 1 and word in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("argv", [["--v0", "0"], ["--v0", "-2"], ["--v0", "nan"], ["--v0", "fast"], ["--v0", "1", "--alpha-d", "x"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--v0", "0"],
+        ["--v0", "-2"],
+        ["--v0", "nan"],
+        ["--v0", "fast"],
+        ["--v0", "1", "--alpha-d", "x"],
+    ],
+)
 def test_bad_numbers_are_refused_by_the_cli(capsys, argv):
     with pytest.raises(SystemExit) as exc:
         code, out, err = _cli(capsys, "impact", *argv)
@@ -330,13 +355,35 @@ def test_bad_numbers_are_refused_by_the_cli(capsys, argv):
 def test_cli_json_and_plot(capsys, tmp_path):
     png = tmp_path / "loop.png"
     code, out, err = _cli(
-        capsys, "impact", "--v0", "1", "--alpha-d", "0", "--adhesion-force", "0", "--yield-strength", "1e12",
-        "--json", "--plot", str(png),
+        capsys,
+        "impact",
+        "--v0",
+        "1",
+        "--alpha-d",
+        "0",
+        "--adhesion-force",
+        "0",
+        "--yield-strength",
+        "1e12",
+        "--json",
+        "--plot",
+        str(png),
     )
     assert code == 0, err
     result = json.loads(out)
-    for key in ["stuck", "restitution", "max_overlap", "detachment_overlap", "yielded", "contact_time",
-                "energy_damping", "energy_plastic", "params", "model", "v0"]:
+    for key in [
+        "stuck",
+        "restitution",
+        "max_overlap",
+        "detachment_overlap",
+        "yielded",
+        "contact_time",
+        "energy_damping",
+        "energy_plastic",
+        "params",
+        "model",
+        "v0",
+    ]:
         assert key in result
     assert result["params"]["alpha_d"] == 0.0 and result["status"] == "detached"
     assert abs(result["restitution"] - 1.0) < 1e-6
@@ -344,5 +391,7 @@ def test_cli_json_and_plot(capsys, tmp_path):
 
 
 def test_console_script_is_installed():
-    exe = subprocess.run([sys.executable, "-m", "jaxdem._cli", "--version"], capture_output=True, text=True)
+    exe = subprocess.run(
+        [sys.executable, "-m", "jaxdem._cli", "--version"], capture_output=True, text=True
+    )
     assert exe.returncode == 0 and "jaxdem" in exe.stdout

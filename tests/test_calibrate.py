@@ -1,0 +1,156 @@
+"""Gradients of the outcome, and the inverse problems: alpha_d from e, and a curve fit."""
+
+import json
+import math
+
+import jax
+import numpy as np
+import pytest
+from helpers import PAPER_TABLE
+
+import jaxdem
+from jaxdem._cli import main
+
+FITTED = [
+    "alpha_d",
+    "youngs_modulus",
+    "adhesion_force",
+    "separation",
+    "yield_strength",
+    "kappa_p",
+    "r_eff",
+]
+
+
+def central_difference(f, p, name, rel=1e-5):
+    x = float(getattr(p, name))
+    d = rel * abs(x)
+    return (f(p._replace(**{name: x + d})) - f(p._replace(**{name: x - d}))) / (2 * d)
+
+
+@pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
+def test_gradients_of_restitution_and_max_overlap_match_central_differences(model):
+    p = jaxdem.limestone(alpha_d=0.3)
+    v0 = 1.0
+    for quantity in ["restitution", "max_overlap"]:
+        sens = jaxdem.sensitivities(p, v0, model, quantity)
+        assert bool(sens.smooth) and int(sens.status) == jaxdem.DETACHED
+
+        def f(q, quantity=quantity):
+            return float(getattr(jaxdem.impact(q, v0, model), quantity))
+
+        value = f(p)
+        assert float(sens.value) == pytest.approx(value, rel=1e-12)
+        for name in FITTED:
+            g = float(getattr(sens.gradient, name))
+            fd = central_difference(f, p, name)
+            assert math.isfinite(g), (quantity, name)
+            # Relative to the size of the effect: |dq/dlog p| compared with q itself.
+            x = abs(float(getattr(p, name)))
+            assert abs(g - fd) * x <= 1e-4 * max(abs(fd) * x, 1e-6 * abs(value)), (
+                quantity,
+                name,
+                g,
+                fd,
+            )
+
+
+def _barely(model_value, lo, hi, target, steps=30):
+    """Bisection in log v0 on a monotone function, to where it crosses `target`."""
+    for _ in range(steps):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if model_value(mid) < target else (lo, mid)
+    return math.sqrt(lo * hi)
+
+
+def test_gradients_are_finite_in_grazing_cases_and_flagged_where_the_outcome_jumps():
+    p = jaxdem.limestone(alpha_d=0.3)
+    h_y = float(jaxdem.yield_overlap(p))
+    # Barely yielding / barely not yielding: h_max = h_Y (1 +- 1e-6).
+    v_y = _barely(lambda v: float(jaxdem.impact(p, v, "elastic").max_overlap), 0.01, 10.0, h_y)
+    # Barely detaching: just above the critical sticking velocity.
+    v_cs = float(jaxdem.critical_sticking_velocity(p, model="elastic-plastic").v_cs)
+    for v0 in [v_y * (1 + 1e-6), v_y * (1 - 1e-6), v_cs * 1.01]:
+        sens = jaxdem.sensitivities(p, v0, "elastic-plastic")
+        assert bool(sens.smooth)
+        assert all(math.isfinite(float(x)) for x in jax.tree.leaves(sens.gradient))
+        assert math.isfinite(float(sens.d_v0))
+    # Just above v_cs the restitution rises steeply with v0 (e ~ sqrt(v0 - v_cs)).
+    assert float(jaxdem.sensitivities(p, v_cs * 1.01, "elastic-plastic").d_v0) > 1.0 / v_cs
+    # Stuck: e jumps at v_cs, so its gradient is reported as meaningless, not as a number.
+    stuck = jaxdem.sensitivities(p, v_cs * 0.5, "elastic-plastic")
+    assert not bool(stuck.smooth) and int(stuck.status) == jaxdem.STUCK
+    assert all(math.isnan(float(x)) for x in jax.tree.leaves(stuck.gradient))
+
+
+TARGETS = np.array(
+    [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, *PAPER_TABLE.values()]
+)
+
+
+def test_calibrated_damping_is_the_exact_inverse_without_adhesion():
+    p = jaxdem.limestone(adhesion_force=0.0)
+    fit = jaxdem.calibrate_damping(TARGETS, p, v0=1.0, model="elastic")
+    assert fit.alpha_d.shape == TARGETS.shape
+    assert bool(np.all(fit.converged))
+    exact = np.asarray(jaxdem.damping_from_restitution(TARGETS))
+    np.testing.assert_allclose(fit.alpha_d, exact, atol=1e-4)
+    # The paper's alpha_d = 0.2 / 0.3 / 0.4 / 0.5 back from xi = 0.76 / 0.65 / 0.56 / 0.48
+    # (rounded to two digits in the paper, hence 0.01).
+    np.testing.assert_allclose(fit.alpha_d[-4:], list(PAPER_TABLE), atol=0.011)
+
+
+def test_calibrated_damping_with_adhesion_reproduces_the_target():
+    """With adhesion there is no formula: an independent impact at the fitted alpha_d must give
+    the target."""
+    p = jaxdem.limestone(r_eff=1e-6)
+    targets = np.linspace(0.2, 0.95, TARGETS.size)
+    fit = jaxdem.calibrate_damping(targets, p, v0=0.5, model="elastic")
+    assert bool(np.all(fit.converged))
+    e = np.asarray(
+        jaxdem.impact(p._replace(alpha_d=np.asarray(fit.alpha_d)), 0.5, "elastic").restitution
+    )
+    np.testing.assert_allclose(e, targets, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def curve():
+    truth = jaxdem.limestone(alpha_d=0.3)
+    v0 = np.geomspace(0.06, 5.0, 10)
+    e = np.asarray(jaxdem.impact(truth, v0, "elastic-plastic").restitution)
+    start = jaxdem.limestone(alpha_d=0.2, adhesion_force=-2.0e-9, yield_strength=400e6)
+    return v0, e, start, np.array([0.3, -2.64e-9, 300e6])
+
+
+def test_curve_fit_recovers_alpha_adhesion_and_yield_strength(curve):
+    v0, e, start, truth = curve
+    fit = jaxdem.fit_restitution_curve(v0, e, start, "elastic-plastic")
+    assert fit.names == ("alpha_d", "adhesion_force", "yield_strength")
+    np.testing.assert_allclose(fit.values, truth, rtol=1e-2)
+    assert np.all(fit.status == jaxdem.DETACHED)
+    assert fit.history[0] > fit.history[-1]
+
+
+def test_curve_fit_uncertainty_covers_the_truth_with_1_percent_noise(curve):
+    v0, e, start, truth = curve
+    noisy = e * (1 + 0.01 * np.random.default_rng(0).standard_normal(e.shape))
+    fit = jaxdem.fit_restitution_curve(v0, noisy, start, "elastic-plastic", relative=True)
+    z = (fit.values - truth) / fit.std
+    assert np.all(np.abs(z) < 3), z
+    # ... and is an honest size: a 1 % error per point gives per-mille to per-cent parameters.
+    rel = fit.std / np.abs(fit.values)
+    assert np.all((rel > 1e-4) & (rel < 0.1)), rel
+
+
+def test_calibrate_cli(capsys):
+    # Elastic-plastic at 5 m/s: plastic work caps e near 0.3 even without damping, so 0.9 is
+    # out of reach, and the fit must say so (exit status 1, "converged": false).
+    code = main(["calibrate", "--target-restitution", "0.9", "--v0", "5", "--json"])
+    out, err = capsys.readouterr()
+    result = json.loads(out)
+    for key in ["alpha_d", "restitution", "iterations", "loss", "params", "converged"]:
+        assert key in result
+    assert code == 1 and result["converged"] is False and result["restitution"] < 0.5
+    code = main(["calibrate", "--target-restitution", "1.5"])
+    out, err = capsys.readouterr()
+    assert code == 2 and "target-restitution" in err and len(err.strip().splitlines()) == 1
