@@ -143,12 +143,26 @@ class ImpactSystem:
         new_memory = jax.tree.map(lambda p, q: jnp.where(is_load, p, q), load_memory, memory)
         return new_phase.astype(jnp.int32), new_s, new_v, new_memory
 
-    def status(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+    def escape_energy(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        r"""The stuck criterion (MODEL.md §3) as a function that falls through zero, internal
+        units: the mechanical energy on the current elastic branch
+        (`jaxdem.contact.potential_energy`),
+
+        $$E = \tfrac12 m^{eff}\dot h^2 + U(h),$$
+
+        in the phases where it decides (unloading/reloading and the attraction range, after the
+        first turning point, so that $h_{max}$ and $h_A$ are those of the impact), and $+1$
+        elsewhere. $E < 0$ there means stuck for good: damping only removes energy and
+        reloading past $h_U$ only deepens the well. `status` tests its sign; the diffrax
+        reference (`jaxdem._reference`) locates its zero crossing as an event.
+        """
         law = args.law
         energy = 0.5 * law.mass * v**2 + potential_energy(s + memory.h_a, memory, law)
-        # Decided after the first turning point, so that h_max and h_A are those of the impact.
         after_turn = ((phase == UNLOADING) | (phase == RANGE)) & (memory.h_u > 0)
-        stuck = after_turn & (energy < 0)
+        return jnp.where(after_turn, energy, jnp.ones_like(energy))
+
+    def status(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        stuck = self.escape_energy(phase, s, v, memory, args) < 0
         return jnp.where(phase == APART, DETACHED, jnp.where(stuck, STUCK, 0)).astype(jnp.int32)
 
     def step_size(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):

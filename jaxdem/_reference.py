@@ -20,8 +20,9 @@ once. Only the time stepping differs:
   (`adjoint=diffrax.ForwardMode()`; jaxdem's reverse mode is a forward-mode Jacobian anyway).
   **Limitation:** the derivative of a state located on diffrax's dense interpolant is only
   approximately that of the exact crossing (diffrax issue #729): measured, $de/d\alpha_d$
-  agrees with the exact Antypov–Elliott derivative to about 1e-3 relative, and the
-  elastic-plastic one with a central difference to about 1e-2 (Gear: 1e-5 or better).
+  agrees with the exact Antypov–Elliott derivative to about 3e-3 relative, and the
+  elastic-plastic one and adhesive ones (at $v_0 \ge 0.1$ m/s) with Gear's to about 4e-2
+  (Gear: 1e-5 or better against the exact one and a central difference of the reference).
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
@@ -31,6 +32,13 @@ once. Only the time stepping differs:
 - **Budget.** At most `max_phases` solves (each of at most `max_steps_per_phase` steps);
   a solve that reaches its time span without an event is continued in the same phase. When the
   budget runs out the status is `MAX_STEPS_REACHED`, which jaxdem reports as undecided.
+
+**Agreement with Gear** (`scripts/gear_vs_diffrax.py`, issue 3's grid of 288 impacts): the
+same status everywhere; $e$, $h_{max}$ and $h_A$ within $10^{-4}$ relative at Gear's default
+400 steps per contact time (measured 7.4e-6, 2.8e-8, 1.5e-8) and within $10^{-6}$ at the
+higher count of **1600 steps per contact time** (measured 8.0e-8, 2.8e-8, 1.1e-9), where the
+conditioning of $e$ allows (see the script). The stuck criterion is
+`ImpactSystem.escape_energy`, the function `ImpactSystem.status` tests.
 
 The result is a `jaxdem.GearSolution`, so `jaxdem._impact._solve` builds the same `Outcome`
 (`n_steps` is the number of accepted Runge–Kutta steps). With `record=True` the trajectory
@@ -54,7 +62,6 @@ import jax.numpy as jnp
 import optimistix as optx
 from jax import lax
 
-from ._contact import RANGE, UNLOADING, ContactHistory, potential_energy
 from ._gear import MAX_STEPS_REACHED, RUNNING, GearSolution
 
 Array = jax.Array
@@ -317,22 +324,6 @@ def diffrax_solve(
     return GearSolution(t, x, v, phase, memory, status, n_steps, q, *traj)
 
 
-def escape_energy(system: Any, phase, s, v, memory: ContactHistory, args) -> Array:
-    r"""The stuck criterion of an impact as an event guard (MODEL.md §3), internal units:
-
-    $$E = \tfrac12 m^{eff}\dot h^2 + U(h)$$
-
-    along the current elastic branch (`jaxdem.contact.potential_energy`) in the phases where
-    `ImpactSystem.status` applies it (unloading/reloading and the attraction range, after the
-    first turning point), and $+1$ elsewhere. $E$ falls through zero where the particle becomes
-    stuck for good.
-    """
-    law = args.law
-    energy = 0.5 * law.mass * v**2 + potential_energy(s + memory.h_a, memory, law)
-    after_turn = ((phase == UNLOADING) | (phase == RANGE)) & (memory.h_u > 0)
-    return jnp.where(after_turn, energy, jnp.ones_like(energy))
-
-
 def reference_options(config: Any, dtype) -> ReferenceOptions:
     """The `ReferenceOptions` of an `ImpactConfig`: at least `REFERENCE_STEPS_PER_CONTACT`
     steps per Hertz contact time (and per crossing of the attraction range), whatever Gear's
@@ -348,14 +339,11 @@ def reference_solve(system, h0, v, phase0, memory0, args, config) -> GearSolutio
     r"""One impact (`jaxdem.ImpactSystem`, internal units) integrated by `diffrax_solve`.
 
     The stuck decision uses the same definitive criterion as Gear's (`ImpactSystem.status`),
-    located continuously by the `escape_energy` event: the status becomes `STUCK` (2) where
-    $E$ falls through zero.
+    located continuously: `ImpactSystem.escape_energy` (the $E$ that `status` tests) is the
+    extra event guard, and the status becomes `STUCK` (2) where $E$ falls through zero.
     """
     from ._impact import STUCK
 
     options = reference_options(config, jnp.result_type(h0, v))
 
-    def stop_guard(phase, s, v_, memory, args_):
-        return escape_energy(system, phase, s, v_, memory, args_)
-
-    return diffrax_solve(system, h0, v, phase0, memory0, args, options, stop_guard, STUCK)
+    return diffrax_solve(system, h0, v, phase0, memory0, args, options, system.escape_energy, STUCK)

@@ -35,7 +35,7 @@ ALPHA_GRID = (0.0, 0.2, 0.5)
 R_GRID = (0.1e-6, 0.3e-6, 1.0e-6)
 ADHESION_GRID = (-2.64e-9, 0.0)
 #: The higher Gear step count at which the 1e-6 agreement is claimed.
-HIGH_STEPS = 3200
+HIGH_STEPS = 1600
 #: Relative tolerances: at Gear's default step count and at `HIGH_STEPS`.
 TOL_DEFAULT, TOL_HIGH = 1e-4, 1e-6
 #: Absolute tolerance on e where e is near 0.
@@ -104,13 +104,15 @@ def reference_energy_accuracy(smoke: bool = False) -> float:
     return float(np.max(np.abs(np.asarray(ref.restitution) - 1.0) / (kappa / 2)))
 
 
-def table(smoke: bool = False, high: int = HIGH_STEPS) -> dict:
-    """Run the grid; print and return the agreement figures."""
+def table(
+    smoke: bool = False, high: int = HIGH_STEPS, models=("elastic", "elastic-plastic")
+) -> dict:
+    """Run the grid for `models`; print and return the agreement figures."""
     params, v0 = grid(smoke)
     eps_ref = reference_energy_accuracy(smoke)
     print(f"reference energy accuracy eps_ref = {eps_ref:.2e} (alpha_d = 0, elastic, e = 1)")
     results = {}
-    for model in ("elastic", "elastic-plastic"):
+    for model in models:
         t = time.perf_counter()
         ref = jaxdem.impact(params, v0, model=model, solver="diffrax")
         t_ref = time.perf_counter() - t
@@ -135,26 +137,41 @@ def table(smoke: bool = False, high: int = HIGH_STEPS) -> dict:
     return dict(eps_ref=eps_ref, results=results)
 
 
+def antypov_elliott_restitution(alpha_d):
+    r"""The exact restitution of a Hertz + Tsuji impact without adhesion (Antypov & Elliott
+    2011), independent of $v_0$: $\ln e = -\pi\alpha_d/\sqrt{5 - \alpha_d^2}$."""
+    return float(np.exp(-np.pi * alpha_d / np.sqrt(5.0 - alpha_d**2)))
+
+
 def convergence(
     steps=(25, 50, 100, 200, 400, 800, 1600, 3200),
     v0: float = 1.0,
     model: str = "elastic",
     alpha_d: float = 0.2,
+    adhesion_force: float = -2.64e-9,
+    exact: bool = False,
 ):
-    r"""Gear's error in e and $h_{max}$ against the reference as dt shrinks, with and without
-    event landing; returns (steps, {locate: (err_e, err_h)}) and prints the fitted orders."""
-    params = jaxdem.limestone(alpha_d=alpha_d)
+    r"""Gear's error in e and $h_{max}$ as dt shrinks, with and without event landing, against
+    the diffrax reference, or with `exact` (elastic, `adhesion_force=0` only) against
+    Antypov & Elliott's e (and the reference's $h_{max}$). Returns
+    (steps, {locate_events: (err_e, err_h)}) and prints the fitted orders."""
+    if exact and (model != "elastic" or adhesion_force != 0):
+        raise ValueError("exact: the Antypov-Elliott e is for the elastic model without adhesion")
+    params = jaxdem.limestone(alpha_d=alpha_d, adhesion_force=adhesion_force)
     ref = jaxdem.impact(params, v0, model=model, solver="diffrax")
+    e_ref = antypov_elliott_restitution(alpha_d) if exact else float(ref.restitution)
     out = {}
     for locate in (True, False):
         err_e, err_h = [], []
         for n in steps:
             g = jaxdem.impact(params, v0, model=model, steps_per_contact=n, locate_events=locate)
-            err_e.append(abs(float(g.restitution) - float(ref.restitution)))
+            err_e.append(abs(float(g.restitution) - e_ref))
             err_h.append(abs(float(g.max_overlap) / float(ref.max_overlap) - 1.0))
         out[locate] = (np.asarray(err_e), np.asarray(err_h))
+    against = "Antypov-Elliott" if exact else "diffrax"
     for locate, (err_e, _) in out.items():
         print(
+            f"{model}, F_h0 = {adhesion_force:.3g} N, |e - e_{against}|, "
             f"locate_events={locate}: order {fitted_order(steps, err_e):.2f}; "
             + ", ".join(f"{n}: {err:.1e}" for n, err in zip(steps, err_e, strict=True))
         )
@@ -178,9 +195,9 @@ def main() -> None:
     args = parser.parse_args()
     table(args.smoke, args.high)
     if not args.no_convergence:
-        convergence(
-            steps=(50, 200, 800) if args.smoke else (25, 50, 100, 200, 400, 800, 1600, 3200)
-        )
+        steps = (50, 200, 800) if args.smoke else (25, 50, 100, 200, 400, 800, 1600, 3200)
+        convergence(steps=steps, adhesion_force=0.0, exact=True)
+        convergence(steps=steps)
 
 
 if __name__ == "__main__":

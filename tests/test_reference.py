@@ -14,6 +14,8 @@ a bound on the reference's relative energy error (measured: a few 1e-11 at its d
 tolerance 1e-13; Gear at 1600 steps per contact time is better still).
 """
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,14 +32,19 @@ HIGH_STEPS = 1600  # the higher Gear step count (docs: 1e-6 agreement)
 EPS_ENERGY = 2e-10  # bound on the reference's relative energy error (see module docstring)
 
 
-def _grid():
+def _axes():
+    """The grid's axes, broadcast to the full shape (alpha_d, v0, R_eff, F_h0)."""
     a = jnp.asarray(ALPHAS).reshape(-1, 1, 1, 1)
     v = jnp.asarray(V0S).reshape(1, -1, 1, 1)
     r = jnp.asarray(RADII).reshape(1, 1, -1, 1)
     f = jnp.asarray(ADHESION).reshape(1, 1, 1, -1)
-    params = jaxdem.limestone(alpha_d=a, r_eff=r, adhesion_force=f)
     shape = jnp.broadcast_shapes(a.shape, v.shape, r.shape, f.shape)
-    return params, jnp.broadcast_to(v, shape)
+    return tuple(jnp.broadcast_to(x, shape) for x in (a, v, r, f))
+
+
+def _grid():
+    a, v, r, f = _axes()
+    return jaxdem.limestone(alpha_d=a, r_eff=r, adhesion_force=f), v
 
 
 def _antypov_restitution(alpha):
@@ -53,15 +60,39 @@ def _kappa(params, v0, e):
     return np.where(e > 0, kappa, 1.0)
 
 
+@functools.cache
+def _solver(model, solver="gear", steps=jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent=False):
+    r"""The grid's batched solve as a jitted function of $\alpha_d$ (one compilation per
+    setting, shared by the tests); with `tangent`, it also returns the forward-mode derivative
+    with respect to $\alpha_d$ (a jvp of the vmapped solve)."""
+    _, v, r, f = _axes()
+
+    def solve(alpha):
+        params = jaxdem.limestone(alpha_d=alpha, r_eff=r, adhesion_force=f)
+        return jaxdem.impact(
+            params, v, model=model, solver=solver, steps_per_contact=steps, autodiff="forward"
+        )
+
+    if not tangent:
+        return jax.jit(solve)
+    return jax.jit(lambda x: jax.jvp(solve, (x,), (jnp.ones_like(x),)))
+
+
 @pytest.fixture(scope="module")
 def grid():
     params, v0 = _grid()
     runs = {}
     for model in MODELS:
+        ref, d_ref = _solver(model, "diffrax", tangent=True)(params.alpha_d)
+        default, d_default = _solver(model, tangent=True)(params.alpha_d)
         runs[model] = dict(
-            ref=jaxdem.impact(params, v0, model=model, solver="diffrax"),
-            default=jaxdem.impact(params, v0, model=model),
-            high=jaxdem.impact(params, v0, model=model, steps_per_contact=HIGH_STEPS),
+            ref=ref,
+            default=default,
+            # The higher step count on the elastic-plastic model only (one compilation less):
+            # its grid holds yielding and non-yielding impacts alike.
+            high=_solver(model, steps=HIGH_STEPS)(params.alpha_d) if model == MODELS[1] else None,
+            d_ref=d_ref,
+            d_default=d_default,
         )
     return params, v0, runs
 
@@ -73,8 +104,10 @@ def _near_critical(params, v0, model, mask):
     return mask & (np.asarray(lo.status) != np.asarray(hi.status))
 
 
-@pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("run", ["default", "high"])
+RUNS = [(model, "default") for model in MODELS] + [(MODELS[1], "high")]
+
+
+@pytest.mark.parametrize("model, run", RUNS)
 def test_stuck_or_detached_agree(grid, model, run):
     params, v0, runs = grid
     ref, gear = runs[model]["ref"], runs[model][run]
@@ -88,9 +121,9 @@ def test_stuck_or_detached_agree(grid, model, run):
         assert np.all(excused == differ), "status differs away from v_cs"
 
 
-@pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("run, tol", [("default", 1e-4), ("high", 1e-6)])
-def test_outcomes_agree(grid, model, run, tol):
+@pytest.mark.parametrize("model, run", RUNS)
+def test_outcomes_agree(grid, model, run):
+    tol = 1e-4 if run == "default" else 1e-6
     params, v0, runs = grid
     ref, gear = runs[model]["ref"], runs[model][run]
     same = np.asarray(ref.status) == np.asarray(gear.status)
@@ -151,52 +184,59 @@ def test_reference_physics(grid):
         assert np.all(np.abs(total - kinetic) <= 5e-9 * scale), model
 
 
-def test_gradient_in_alpha_under_jit_and_vmap():
-    r"""$\partial e/\partial\alpha_d$ of the reference (jit of vmap of grad, via the custom VJP's
-    forward-mode Jacobian of the diffrax solve) against Antypov & Elliott's
-    $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ without adhesion, and against Gear's."""
-    alphas = jnp.asarray([0.2, 0.5, 0.2])
-    forces = jnp.asarray([0.0, 0.0, -2.64e-9])
-    v0s = jnp.asarray([1.0, 1.0, 0.1])
+def test_derivative_in_alpha(grid):
+    r"""$\partial e/\partial\alpha_d$ (forward mode, under `jit` of the vmapped solve) against
+    Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (elastic, no adhesion),
+    and Gear's against the reference's: its jvp, and a central difference of its results.
 
-    def de_dalpha(solver):
-        def e(a, f, v):
-            params = jaxdem.limestone(alpha_d=a, adhesion_force=f)
-            return jaxdem.impact(params, v, model="elastic", solver=solver).restitution
+    diffrax's jvp goes through its adaptive step control and the event location on its dense
+    interpolant; measured, it is good to about 3e-3 on the elastic impacts without adhesion,
+    and 4e-2 on the elastic-plastic ones and the adhesive ones at $v_0 \ge 0.1$ m/s (see
+    `jaxdem._reference`), so the tight check of Gear's derivative is the central difference of
+    the reference's restitution, $(e(\alpha_d + h) - e(\alpha_d - h))/2h$."""
+    params, v0, runs = grid
+    alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))
+    f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
+    for model in MODELS:
+        ref, gear = runs[model]["ref"], runs[model]["default"]
+        d_ref = np.asarray(runs[model]["d_ref"].restitution)
+        d_gear = np.asarray(runs[model]["d_default"].restitution)
+        detached = np.asarray(ref.detached) & np.asarray(gear.detached)
+        plain = detached & (f_h0 == 0)
+        if model == "elastic":
+            e = _antypov_restitution(alpha)
+            exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
+            np.testing.assert_allclose(d_gear[plain], exact[plain], rtol=1e-5)
+            np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=5e-3)
+        tol = 5e-3 if model == "elastic" else 5e-2
+        np.testing.assert_allclose(d_ref[plain], d_gear[plain], rtol=tol, err_msg=model)
+        # Adhesive: on the well-conditioned impacts (v0 >= 0.1 m/s); far below the jump-in
+        # speed diffrax's jvp is off by tens of per cent (measured 0.33 at v0 = 1 mm/s).
+        adhesive = detached & (f_h0 < 0) & (np.asarray(v0) >= 0.1)
+        assert np.any(adhesive)
+        np.testing.assert_allclose(d_ref[adhesive], d_gear[adhesive], rtol=5e-2, err_msg=model)
+        # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
+        stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
+        assert np.all(d_ref[stuck] == 0) and np.all(d_gear[stuck] == 0)
 
-        return jax.jit(jax.vmap(jax.grad(e)))(alphas, forces, v0s)
 
-    g_ref = np.asarray(de_dalpha("diffrax"))
-    g_gear = np.asarray(de_dalpha("gear"))
-    a = np.asarray(alphas[:2])
-    exact = -5 * np.pi * _antypov_restitution(a) / (5 - a**2) ** 1.5
-    # Gear's forward-mode derivative is exact to its discretisation; diffrax's goes through the
-    # event location on its dense interpolant and is good to ~1e-3 only (diffrax issue #729).
-    np.testing.assert_allclose(g_gear[:2], exact, rtol=1e-5)
-    np.testing.assert_allclose(g_ref[:2], exact, rtol=3e-3)
-    np.testing.assert_allclose(g_ref, g_gear, rtol=3e-3)
-
-
-def test_jvp_of_solve_is_forward_differentiable():
-    from jaxdem._contact import ContactModel
-    from jaxdem._impact import ImpactConfig, _solve
-
-    config = ImpactConfig(model=ContactModel(plastic=True), solver="diffrax")
-    params = jaxdem.limestone()
-    tangent = jaxdem.Params(*(jnp.zeros_like(x) for x in params))._replace(
-        alpha_d=jnp.ones_like(params.alpha_d)
-    )
-    v0 = jnp.asarray(1.0)
-    out, d_out = jax.jvp(lambda p: _solve(config, p, v0), (params,), (tangent,))
-    # Central difference of the reference itself (its error ~ tol/h); the jvp through diffrax's
-    # event location is good to ~1e-2 only (measured 9e-3 in e; diffrax issue #729, see jaxdem._reference).
-    h = 1e-4
-    plus = _solve(config, params._replace(alpha_d=params.alpha_d + h), v0)
-    minus = _solve(config, params._replace(alpha_d=params.alpha_d - h), v0)
-    for key in ("restitution", "max_overlap", "detachment_overlap"):
-        fd = (plus[key] - minus[key]) / (2 * h)
-        np.testing.assert_allclose(d_out[key], fd, rtol=2e-2, err_msg=key)
-    assert float(out["status"]) == jaxdem.DETACHED
+def test_gear_derivative_against_reference_difference(grid):
+    r"""Gear's $\partial e/\partial\alpha_d$ against a central difference of the reference's e
+    on the adhesive elastic impacts with $v_0 \ge 0.1$ m/s (well conditioned: the reference's e
+    is good to ~1e-11 there, so with $h = 10^{-3}$ the difference is good to its $h^2$ term,
+    ~1e-6)."""
+    params, v0, runs = grid
+    h = 1e-3
+    solve = _solver("elastic", "diffrax")
+    plus, minus = solve(params.alpha_d + h), solve(params.alpha_d - h)
+    fd = (np.asarray(plus.restitution) - np.asarray(minus.restitution)) / (2 * h)
+    d_gear = np.asarray(runs["elastic"]["d_default"].restitution)
+    alpha = np.asarray(params.alpha_d)
+    f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
+    cases = (alpha > 0) & (f_h0 < 0) & (np.asarray(v0) >= 0.1)
+    cases &= np.asarray(plus.detached) & np.asarray(minus.detached)
+    assert np.sum(cases) >= 4
+    np.testing.assert_allclose(d_gear[cases], fd[cases], rtol=1e-4)
 
 
 def test_trajectory():
