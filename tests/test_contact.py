@@ -207,11 +207,11 @@ def test_every_branch_is_finite_with_finite_gradients(model):
 
     for phase in range(5):
         for hdot in (-1.0, 0.0, 1.0):
-            f = jax.vmap(lambda h: total(h, hdot, phase, law))(hs)
+            f = jax.vmap(lambda h, hd=hdot, ph=phase: total(h, hd, ph, law))(hs)
             assert bool(jnp.all(jnp.isfinite(f)))
-            dh = jax.vmap(jax.grad(lambda h: total(h, hdot, phase, law)))(hs)
+            dh = jax.vmap(jax.grad(lambda h, hd=hdot, ph=phase: total(h, hd, ph, law)))(hs)
             assert bool(jnp.all(jnp.isfinite(dh)))
-            dlaw = jax.vmap(jax.grad(lambda lw, h: total(h, hdot, phase, lw)), in_axes=(None, 0))(
+            dlaw = jax.vmap(jax.grad(lambda lw, h, hd=hdot, ph=phase: total(h, hd, ph, lw)), in_axes=(None, 0))(
                 law, hs
             )
             assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(dlaw))

@@ -1,0 +1,45 @@
+"""The `jaxdem reproduce` subcommand (an edge: imports the core, never the reverse).
+
+`jaxdem reproduce --out DIR` regenerates every result of the paper (Figs. 2–5, the restitution
+table, the Gear-against-diffrax agreement) as PNG files and `DIR/REPORT.md`; `--smoke` runs
+tiny grids (CI). Bad input: one line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_reproduce(sub) -> None:
+    """Register `jaxdem reproduce`."""
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's figures and tables into a report",
+        description=(
+            "Regenerate every result of Jasevicius, Kacianauskas & Tomas (2009): Figs. 2-4 "
+            "(impacts at R_eff = 0.3 um), Fig. 5 (critical sticking velocity), the restitution "
+            "table and the Gear-against-diffrax agreement, as PNG files and DIR/REPORT.md."
+        ),
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--smoke", action="store_true", help="tiny grids, under a minute (CI)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it goes to stderr)")
+    p.set_defaults(run=_run_reproduce)
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    import pathlib
+
+    from ._cli import UserError
+    from ._reproduce import reproduce
+
+    out = pathlib.Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out must be a folder, got the file {args.out!r}")
+    results = reproduce(out, smoke=args.smoke, progress=not args.no_progress)
+    t = results["timings"]["total"]
+    load0, load1 = results["load"]
+    print(f"report   {results['report']}")
+    print(f"figures  {', '.join(sorted(p.name for p in out.glob('*.png')))}")
+    print(f"wall     {t:.1f} s (load average {load0:.2f} -> {load1:.2f})")
+    return 0

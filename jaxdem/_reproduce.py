@@ -1,0 +1,964 @@
+r"""`jaxdem reproduce`: every result of the paper, as figures and a report (an edge module).
+
+Jasevičius, Kačianauskas & Tomas (2009), section "Numerical investigation of normal contact":
+
+- Figs. 2–3: one impact at $R^{eff} = 0.3$ µm — loading, unloading, detachment (2 m/min) and
+  sticking with damped oscillations (2 mm/min), $\alpha_d = 0.2$;
+- Fig. 4: force–displacement loops at $v_0 = 2$ mm/min and 2 m/min for
+  $\alpha_d = 0.2, 0.3, 0.4, 0.5$, and (not in the paper) the two models where they differ;
+- Fig. 5: the critical sticking velocity $v_{cs}$ against $R^{eff}$ (0.1–1 µm), both models,
+  four $\alpha_d$, log–log;
+- the restitution table $\alpha_d \leftrightarrow \xi$ (simulated without adhesion, the exact
+  Antypov–Elliott value, and its inverse by `calibrate_damping`);
+- the Gear-against-diffrax agreement on a small grid.
+
+`reproduce(out_dir)` writes PNG files and `REPORT.md` (every number in it computed in the run)
+and returns the numbers. It imports matplotlib and tqdm lazily; the core never imports this
+module. Run it in float64 (`jax.config.update("jax_enable_x64", True)`, as the CLI does).
+
+**Ringing after sticking.** `jaxdem.impact` stops as soon as an impact is *definitively* stuck
+(MODEL.md §3), a few steps after the first turning point. The paper's Figs. 3 and 4 show the
+oscillations that follow. `ringing` integrates the same `ImpactSystem` with the stuck test
+switched off, for a fixed number of steps, so that the particle rings down to the adhesive
+equilibrium $K h_{eq}^{3/2} = |F_{h0}|$; it is used only for those figures, never for a
+classification.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import pathlib
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._contact import APART, RANGE, ContactHistory, ContactModel, contact_law, scaled_law
+from ._gear import gear_solve
+from ._impact import (
+    DEFAULT_STEPS_PER_CONTACT,
+    DETACHED,
+    STATUS_NAMES,
+    STUCK,
+    ImpactArgs,
+    ImpactConfig,
+    ImpactSystem,
+    impact,
+)
+from ._params import (
+    HERTZ_TIME_FACTOR,
+    Params,
+    contact_velocity,
+    damping_from_restitution,
+    effective_mass,
+    effective_modulus,
+    hertz_contact_time,
+    hertz_stiffness,
+    limestone,
+    restitution_from_damping,
+    yield_overlap,
+)
+
+#: 1 mm/min in m/s.
+MM_PER_MIN = 1e-3 / 60.0
+#: The paper's two impact velocities (m/s): 2 mm/min and 2 m/min.
+V_SLOW, V_FAST = 2.0 * MM_PER_MIN, 2.0 / 60.0
+#: The paper's effective radius for Figs. 2–4 (m).
+R_PAPER = 0.3e-6
+#: The paper's damping factors and the restitution coefficients it gives for them.
+PAPER_ALPHAS = (0.2, 0.3, 0.4, 0.5)
+PAPER_XI = (0.76, 0.65, 0.56, 0.48)
+#: Where the two models differ (not a case of the paper): a small particle that yields.
+R_SMALL, V_SMALL = 0.1e-6, 0.5
+
+#: Gear steps per contact time of the ringing paths (figures only: 100 resolve them).
+RING_STEPS_PER_CONTACT = 100
+
+REPORT_NAME = "REPORT.md"
+XI_HEADING = "## The restitution table: α_d ↔ ξ"
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """The sizes of one run: the full reproduction, or the smoke run of CI (`SMOKE`)."""
+
+    smoke: bool
+    models: tuple[str, ...]
+    fig5_radii: int
+    fig5_alphas: tuple[float, ...]
+    fig5_rtol: float
+    ring_steps: int
+    calibrate: bool
+    agree_models: tuple[str, ...]
+    agree_alphas: tuple[float, ...]
+    agree_radii: tuple[float, ...]
+    agree_v0: tuple[float, ...]
+
+
+FULL = Settings(
+    smoke=False,
+    models=("elastic", "elastic-plastic"),
+    fig5_radii=32,
+    fig5_alphas=PAPER_ALPHAS,
+    fig5_rtol=1e-3,
+    ring_steps=12_000,
+    calibrate=True,
+    agree_models=("elastic", "elastic-plastic"),
+    agree_alphas=(0.0, 0.3),
+    agree_radii=(0.1e-6, 0.3e-6),
+    agree_v0=(V_SLOW, V_FAST, 1.0),
+)
+
+#: CI's run: tiny grids, the elastic model for the single impacts (at 0.3 µm it coincides with
+#: the elastic-plastic one), no calibration (its compile alone takes ~40 s on two CPU cores).
+SMOKE = dataclasses.replace(
+    FULL,
+    smoke=True,
+    models=("elastic",),
+    fig5_radii=3,
+    fig5_alphas=(0.2, 0.5),
+    fig5_rtol=1e-2,
+    ring_steps=6000,
+    calibrate=False,
+    agree_models=("elastic",),
+    agree_alphas=(0.3,),
+    agree_radii=(0.3e-6,),
+    agree_v0=(V_FAST, 1.0),
+)
+
+
+def _np(x: Any) -> np.ndarray:
+    return np.asarray(x, dtype=float)
+
+
+def _velocity(v: float) -> str:
+    """A velocity the way the paper writes it."""
+    if math.isclose(v, V_SLOW):
+        return "2 mm/min"
+    if math.isclose(v, V_FAST):
+        return "2 m/min"
+    return f"{v:g} m/s"
+
+
+def _fmt(x: float, digits: int = 4) -> str:
+    return "–" if not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+# ----------------------------------------------------------------------------------------------
+# Ringing: the impact continued after it is stuck (figures only).
+
+
+@dataclasses.dataclass(frozen=True)
+class _RingingSystem(ImpactSystem):
+    """`ImpactSystem` without the stuck test: it stops only when the particle leaves."""
+
+    def status(self, phase, s, v, memory, args):
+        return jnp.where(phase == APART, DETACHED, 0).astype(jnp.int32)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _ringing(model: str, steps_per_contact: int, max_steps: int, params: Params, v0: jax.Array):
+    config = ImpactConfig(
+        model=ContactModel.named(model),
+        steps_per_contact=steps_per_contact,
+        max_steps=max_steps,
+        trajectory=True,
+    )
+    system = _RingingSystem(config.model, steps_per_contact)
+    # One impact per call, not vmapped: under vmap the recorded buffers are rewritten whole at
+    # every step (quadratic in max_steps); a scalar while-loop updates them in place.
+    law, scales = scaled_law(contact_law(params))
+    v = v0 / scales.velocity
+    v_contact = jnp.sqrt(v**2 + jnp.abs(law.adhesion_force) * law.separation / law.mass)
+    t_contact = HERTZ_TIME_FACTOR * (law.mass / law.stiffness) ** 0.4 * v_contact**-0.2
+    args = ImpactArgs(law, t_contact / steps_per_contact)
+    h0 = -law.separation
+    sol = gear_solve(system, h0, v, RANGE, ContactHistory.fresh(h0), args, config.gear_options)
+    return (
+        sol.ts * scales.time,
+        sol.observed[:, 0] * scales.length,
+        sol.vs * scales.velocity,
+        sol.observed[:, 1] * scales.force,
+        sol.n_steps,
+    )
+
+
+def ringing(
+    params: Params,
+    v0: Any,
+    model: str = "elastic-plastic",
+    *,
+    max_steps: int = 12_000,
+    steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
+) -> list[dict[str, np.ndarray]]:
+    r"""The path (t in s, h in m, ḣ in m/s, F in N) of impacts continued past sticking.
+
+    Same law and integrator as `jaxdem.impact`, but the stuck test is off: a stuck particle
+    keeps oscillating about the adhesive equilibrium for `max_steps` Gear steps; a detaching
+    one stops when it leaves the range. `params` fields and `v0`: 1-D arrays of one length (or
+    scalars). For figures only: the outcome of an impact is `jaxdem.impact`'s.
+    """
+    leaves = [np.asarray(x, float) for x in (*params, v0)]
+    shape = np.broadcast_shapes(*(x.shape for x in leaves))
+    flat = [np.broadcast_to(x, shape).reshape(-1) for x in leaves]
+    out = []
+    for i in range(flat[-1].shape[0]):
+        p = Params(*(jnp.asarray(x[i]) for x in flat[:-1]))
+        t, h, hdot, force, n = _ringing(
+            model, steps_per_contact, int(max_steps), p, jnp.asarray(flat[-1][i])
+        )
+        k = int(n) + 1
+        out.append(dict(t=_np(t[:k]), h=_np(h[:k]), hdot=_np(hdot[:k]), force=_np(force[:k])))
+    return out
+
+
+def adhesive_equilibrium(params: Params) -> np.ndarray:
+    r"""$h_{eq}$ (m) where the particles rest when stuck without yield: $K h^{3/2} = |F_{h0}|$."""
+    k = _np(hertz_stiffness(params))
+    return (np.abs(_np(params.adhesion_force)) / k) ** (2.0 / 3.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# The steps of a run. Each returns (markdown section, numbers).
+
+
+def _pyplot():
+    from ._plotting import _pyplot
+
+    return _pyplot()
+
+
+def _save(fig, out: pathlib.Path, name: str) -> str:
+    from ._plotting import save_figure
+
+    save_figure(fig, str(out / name))
+    return name
+
+
+def _trajectory(outcome, i: int) -> dict[str, np.ndarray]:
+    traj = outcome.trajectory
+    k = int(traj.n[i]) + 1
+    return {f: _np(getattr(traj, f)[i, :k]) for f in ("t", "h", "hdot", "force")}
+
+
+def _subset(params: Params, v0: np.ndarray, indices: list[int]) -> Params:
+    """The parameters of some cases of a 1-D batch."""
+    return Params(*(np.broadcast_to(_np(x), v0.shape)[indices] for x in params))
+
+
+def _phases(tr: dict[str, np.ndarray], h_a: float) -> np.ndarray:
+    """0 jump-in, 1 loading, 2 unloading, 3 detachment range (for colouring, Fig. 2 a–c)."""
+    turn = np.argmax(tr["hdot"] <= 0) if np.any(tr["hdot"] <= 0) else len(tr["h"])
+    idx = np.arange(len(tr["h"]))
+    touching = tr["h"] > h_a
+    return np.where(idx < turn, np.where(tr["h"] > 0, 1, 0), np.where(touching, 2, 3))
+
+
+PHASE_LABELS = ("jump-in (eq. 8)", "loading", "unloading (eq. 9)", "detachment (eq. 10)")
+
+
+class Batch:
+    """Every single impact of a run, simulated in one vmapped call per model (one compilation
+    each): the cases of Figs. 2–4, of the restitution table and of the Gear-against-diffrax
+    grid. A case is (group, R_eff in m, v0 in m/s, α_d, F_h0 in N)."""
+
+    def __init__(self, settings: Settings):
+        alphas = (0.0, *PAPER_ALPHAS)
+        f0 = float(limestone().adhesion_force)
+        cases = [("paper", R_PAPER, v, a, f0) for v in (V_SLOW, V_FAST) for a in alphas]
+        if "elastic-plastic" in settings.models and "elastic" in settings.models:
+            cases += [("small", R_SMALL, V_SMALL, a, f0) for a in PAPER_ALPHAS]
+        cases += [("xi", R_PAPER, v, a, 0.0) for v in XI_V0 for a in PAPER_ALPHAS]
+        cases += [
+            ("agree", r, v, a, f0)
+            for a in settings.agree_alphas
+            for r in settings.agree_radii
+            for v in settings.agree_v0
+        ]
+        self.cases = cases
+        _, r, v0, a, f = (np.array(c) for c in zip(*cases, strict=True))
+        self.params = limestone(r_eff=r, alpha_d=a, adhesion_force=f)
+        self.v0 = v0
+        # Under vmap the recorded path costs O(max_steps) per step: bound it near what the
+        # slowest case needs (about 3000 steps); a case that ran out would say "undecided".
+        self.outcomes = {
+            m: impact(self.params, v0, model=m, trajectory=True, max_steps=BATCH_MAX_STEPS)
+            for m in settings.models
+        }
+
+    def index(self, group: str, r: float, v0: float, alpha: float) -> int:
+        return next(i for i, c in enumerate(self.cases) if c[:4] == (group, r, v0, alpha))
+
+    def group(self, name: str) -> list[int]:
+        return [i for i, c in enumerate(self.cases) if c[0] == name]
+
+
+#: Gear step bound of the single impacts (the default, 28 000, would only slow the recording).
+BATCH_MAX_STEPS = 8000
+
+#: Impact velocities (m/s) at which the restitution table is simulated.
+XI_V0 = (1e-3, 1.0)
+
+
+def _parameters_section(settings: Settings) -> tuple[str, dict]:
+    p = limestone()
+    e_eff, k = float(effective_modulus(p)), float(hertz_stiffness(p))
+    m = float(effective_mass(p))
+    h_y = float(yield_overlap(p))
+    v_well = math.sqrt(abs(float(p.adhesion_force)) * float(p.separation) / m)
+    t_c = float(hertz_contact_time(p, V_FAST))
+    h_eq = float(adhesive_equilibrium(p))
+    paper = {"r_eff", "adhesion_force", "yield_strength", "kappa_p", "kappa_a", "alpha_d"}
+    rows = [
+        ("youngs_modulus", "E", "Pa"),
+        ("poisson_ratio", "ν", "–"),
+        ("density", "ρ", "kg/m³"),
+        ("separation", "|a_F0|", "m"),
+        ("r_eff", "R_eff", "m"),
+        ("mass_factor", "m_eff / (4/3 π ρ R_eff³)", "–"),
+        ("adhesion_force", "F_h0", "N"),
+        ("yield_strength", "p_f", "Pa"),
+        ("kappa_p", "κ_p", "–"),
+        ("kappa_a", "κ_A", "–"),
+        ("alpha_d", "α_d", "–"),
+    ]
+    lines = [
+        "## Parameters",
+        "",
+        "The limestone preset (`jaxdem.limestone()`, MODEL.md §7). The paper gives F_h0, p_f, "
+        "κ_p, κ_A and R_eff; **E, ν, ρ and |a_F0| are not in the paper** and are assumed "
+        "(calcite). Every result below depends on them, through the stiffness K, the mass and "
+        "the well depth.",
+        "",
+        "| parameter | symbol | value | unit | source |",
+        "|---|---|---|---|---|",
+    ]
+    for name, sym, unit in rows:
+        src = (
+            "paper"
+            if name in paper
+            else ("two identical spheres" if name == "mass_factor" else "**assumed**")
+        )
+        lines.append(f"| `{name}` | {sym} | {float(getattr(p, name)):.4g} | {unit} | {src} |")
+    lines += [
+        "",
+        "Derived at R_eff = 0.3 µm: "
+        f"E_eff = {e_eff:.4g} Pa, K = {k:.4g} N/m^1.5, m_eff = {m:.4g} kg, "
+        f"yield overlap h_Y = {h_y * 1e9:.4g} nm (eq. 11), adhesive equilibrium "
+        f"h_eq = (|F_h0|/K)^(2/3) = {h_eq * 1e9:.4g} nm, jump-in well speed "
+        f"√(|F_h0||a_F0|/m_eff) = {v_well:.4g} m/s, Hertz contact time at 2 m/min "
+        f"t_c = {t_c:.4g} s.",
+        "",
+    ]
+    return "\n".join(lines), dict(h_y=h_y, h_eq=h_eq, v_well=v_well, k=k, m=m)
+
+
+def _impacts_section(
+    settings: Settings, out: pathlib.Path, derived: dict, batch: Batch
+) -> tuple[str, dict]:
+    """Figs. 2–4: single impacts at 0.3 µm (both velocities, α_d = 0 and the paper's four)."""
+    plt = _pyplot()
+    alphas = (0.0, *PAPER_ALPHAS)
+    cases = batch.cases
+    params, v0 = batch.params, batch.v0
+    outcomes = batch.outcomes
+    main_model = settings.models[-1]
+    ep = outcomes[main_model]
+    status = np.asarray(ep.status)
+    e = _np(ep.restitution)
+    h_max, h_a = _np(ep.max_overlap), _np(ep.detachment_overlap)
+    yielded = np.asarray(ep.yielded)
+
+    def index(r_, v_, a_):
+        return batch.index("small" if r_ == R_SMALL else "paper", r_, v_, a_)
+
+    # ---- Fig. 2: the phases of one detaching and one sticking impact (alpha_d = 0.2).
+    i_fast, i_slow = index(R_PAPER, V_FAST, 0.2), index(R_PAPER, V_SLOW, 0.2)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    for row, i in enumerate((i_fast, i_slow)):
+        tr = _trajectory(ep, i)
+        ph = _phases(tr, h_a[i])
+        for k, label in enumerate(PHASE_LABELS):
+            sel = ph == k
+            if np.any(sel):
+                axes[row, 0].plot(
+                    tr["h"][sel] * 1e9,
+                    tr["force"][sel] * 1e9,
+                    ".",
+                    ms=1.5,
+                    color=f"C{k}",
+                    label=label,
+                )
+                axes[row, 1].plot(
+                    tr["t"][sel] * 1e9, tr["h"][sel] * 1e9, ".", ms=1.5, color=f"C{k}", label=label
+                )
+        name = STATUS_NAMES[int(status[i])]
+        axes[row, 0].set_title(f"{_velocity(cases[i][2])}, α_d = 0.2: {name}, e = {e[i]:.3f}")
+        axes[row, 0].set_xlabel("overlap h (nm)")
+        axes[row, 0].set_ylabel("normal force F (nN)")
+        axes[row, 1].set_xlabel("time t (ns)")
+        axes[row, 1].set_ylabel("overlap h (nm)")
+        axes[row, 1].set_title("until jaxdem.impact decides (MODEL.md §3)")
+        for ax in axes[row]:
+            ax.axhline(0, color="0.6", lw=0.6)
+            ax.legend(fontsize=7, markerscale=6)
+    fig.suptitle(
+        "Fig. 2: loading, unloading, detachment (top) and sticking (bottom), R_eff = 0.3 µm"
+    )
+    fig2 = _save(fig, out, "fig2_phases.png")
+
+    # ---- Figs. 3 and 4: ringing continued past sticking (elastic-plastic).
+    ring_cases = [index(R_PAPER, v, aa) for v in (V_SLOW, V_FAST) for aa in PAPER_ALPHAS]
+    rings = ringing(
+        _subset(params, v0, ring_cases),
+        v0[ring_cases],
+        model=main_model,
+        max_steps=settings.ring_steps,
+        steps_per_contact=RING_STEPS_PER_CONTACT,
+    )
+    ring = dict(zip(ring_cases, rings, strict=True))
+    h_eq = derived["h_eq"]
+    tr3 = ring[i_slow]
+    # Amplitude about h_eq: at the first turning point, and over the last tenth of the path.
+    tail = tr3["h"][-max(len(tr3["h"]) // 10, 1) :]
+    amp_first = float(np.max(tr3["h"]) - h_eq)
+    amp_last = float(np.max(np.abs(tail - h_eq)))
+    ring_time = float(tr3["t"][-1])
+    fig, (ax_h, ax_f) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    ax_h.plot(tr3["t"] * 1e9, tr3["h"] * 1e9, lw=0.8)
+    ax_h.axhline(h_eq * 1e9, ls="--", color="k", lw=0.8, label="h_eq: K h^1.5 = |F_h0|")
+    ax_h.axhline(0, color="0.6", lw=0.6)
+    ax_h.set_xlabel("time t (ns)")
+    ax_h.set_ylabel("overlap h (nm)")
+    ax_h.legend(fontsize=8)
+    ax_f.plot(tr3["h"] * 1e9, tr3["force"] * 1e9, lw=0.6)
+    ax_f.axhline(0, color="0.6", lw=0.6)
+    ax_f.set_xlabel("overlap h (nm)")
+    ax_f.set_ylabel("normal force F (nN)")
+    fig.suptitle("Fig. 3: sticking with oscillations, α_d = 0.2, v0 = 2 mm/min, R_eff = 0.3 µm")
+    fig3 = _save(fig, out, "fig3_sticking_oscillations.png")
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    for ax, v in zip(axes, (V_SLOW, V_FAST), strict=True):
+        for j, aa in enumerate(PAPER_ALPHAS):
+            i = index(R_PAPER, v, aa)
+            tr = ring[i]
+            ax.plot(
+                tr["h"] * 1e9,
+                tr["force"] * 1e9,
+                lw=0.8,
+                color=f"C{j}",
+                label=f"α_d = {aa:g}: {STATUS_NAMES[int(status[i])]}",
+            )
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.axvline(0, color="0.6", lw=0.6)
+        ax.set_xlabel("overlap h (nm)")
+        ax.set_ylabel("normal force F (nN)")
+        ax.set_title(f"v0 = {_velocity(v)}")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Fig. 4: force–displacement, R_eff = 0.3 µm, {main_model} model")
+    fig4 = _save(fig, out, "fig4_force_displacement.png")
+
+    # ---- Numbers for the text.
+    at = {(cases[i][2], cases[i][3]): i for i in batch.group("paper")}
+    fast_detached = [aa for aa in PAPER_ALPHAS if status[at[(V_FAST, aa)]] == DETACHED]
+    slow_stuck = [aa for aa in PAPER_ALPHAS if status[at[(V_SLOW, aa)]] == STUCK]
+    paper_cases = list(at.values())
+    any_yield = bool(np.any(yielded[paper_cases]))
+    nums: dict[str, Any] = dict(
+        fast_detached=fast_detached,
+        slow_stuck=slow_stuck,
+        any_yield_paper=any_yield,
+        h_max_paper=float(np.max(h_max[paper_cases])),
+        amp_first=amp_first,
+        amp_last=amp_last,
+        e_alpha0=[float(e[at[(v, 0.0)]]) for v in (V_SLOW, V_FAST)],
+    )
+    model_rows = []
+    fig_models = None
+    if len(outcomes) == 2:
+        el = outcomes["elastic"]
+        diff = np.abs(_np(el.max_overlap) - h_max)[paper_cases] / h_max[paper_cases]
+        same = np.asarray(el.status)[paper_cases] == status[paper_cases]
+        nums["models_max_rel_diff_paper"] = float(np.max(diff))
+        nums["models_same_status_paper"] = bool(np.all(same))
+        small = [index(R_SMALL, V_SMALL, aa) for aa in PAPER_ALPHAS]
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+        for j, i in enumerate(small):
+            for ax, o in zip(axes, outcomes.values(), strict=True):
+                tr = _trajectory(o, i)
+                ax.plot(
+                    tr["h"] * 1e9,
+                    tr["force"] * 1e9,
+                    lw=0.9,
+                    color=f"C{j}",
+                    label=f"α_d = {cases[i][3]:g}: {STATUS_NAMES[int(o.status[i])]}",
+                )
+            model_rows.append(
+                f"| {cases[i][3]:g} | {STATUS_NAMES[int(el.status[i])]} "
+                f"({_fmt(float(el.restitution[i]), 3)}) | {STATUS_NAMES[int(status[i])]} "
+                f"({_fmt(e[i], 3)}) | {h_max[i] * 1e9:.4g} | {h_a[i] * 1e9:.4g} |"
+            )
+        for ax, m in zip(axes, outcomes, strict=True):
+            ax.axhline(0, color="0.6", lw=0.6)
+            ax.axvline(
+                float(yield_overlap(limestone(r_eff=R_SMALL))) * 1e9,
+                ls=":",
+                color="k",
+                lw=0.8,
+                label="h_Y",
+            )
+            ax.set_xlabel("overlap h (nm)")
+            ax.set_ylabel("normal force F (nN)")
+            ax.set_title(m)
+            ax.legend(fontsize=8)
+        fig.suptitle(
+            f"Both models where they differ: R_eff = 0.1 µm, v0 = {V_SMALL:g} m/s "
+            "(not a case of the paper)"
+        )
+        fig_models = _save(fig, out, "fig4_models_small_particle.png")
+
+    rows = []
+    for v in (V_SLOW, V_FAST):
+        for aa in alphas:
+            i = at[(v, aa)]
+            rows.append(
+                f"| {_velocity(v)} | {aa:g} | {STATUS_NAMES[int(status[i])]} | {_fmt(e[i], 4)} | "
+                f"{h_max[i] * 1e9:.4g} | {bool(yielded[i])} | {_np(ep.contact_time)[i]:.3g} | "
+                f"{_np(ep.energy_damping)[i]:.3g} |"
+            )
+    fast_all = len(fast_detached) == len(PAPER_ALPHAS)
+    lines = [
+        "## Figs. 2–4: single impacts at R_eff = 0.3 µm",
+        "",
+        '**Paper:** "The higher impact velocity is of restitutive character and results in '
+        "detachment of particles occurring after the single loading-unloading loop (Fig. 4a). "
+        "On the contrary, low velocity is of adhesive character and leads to sticking and "
+        'highly hysteretic oscillations (Fig. 4b)." Fig. 2: a) loading, b) unloading, '
+        "c) detachment, d) sticking; Fig. 3: sticking with oscillations at α_d = 0.2.",
+        "",
+        f"![Fig. 2]({fig2})",
+        "",
+        f"![Fig. 3]({fig3})",
+        "",
+        f"![Fig. 4]({fig4})",
+        "",
+        "| v0 | α_d | outcome | e | h_max (nm) | yielded | contact time (s) | damping loss (J) |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "**Agrees:** at 2 mm/min every damped impact sticks "
+        f"(α_d = {', '.join(f'{x:g}' for x in slow_stuck) or 'none'}) and rings down to the "
+        f"adhesive equilibrium h_eq = {h_eq * 1e9:.4g} nm (Fig. 3: the amplitude about h_eq "
+        f"falls from {amp_first * 1e9:.3g} nm at the first turning point to "
+        f"{amp_last * 1e9:.2g} nm in the last tenth of the {ring_time * 1e9:.3g} ns shown); "
+        "at 2 m/min the impact at α_d = 0.2 "
+        f"{'detaches after one loop' if 0.2 in fast_detached else 'does not detach'} "
+        "(Fig. 2 top).",
+        "",
+        (
+            "**Differs:** at 2 m/min jaxdem detaches at every α_d, as the paper says."
+            if fast_all
+            else "**Differs:** at 2 m/min jaxdem detaches only for α_d = "
+            f"{', '.join(f'{x:g}' for x in fast_detached) or 'none'}; the more damped impacts "
+            "stick. 2 m/min is close to jaxdem's v_cs at 0.3 µm (Fig. 5), which rests on the "
+            "assumed E, ρ and |a_F0| (MODEL.md §7), none of which the paper gives; the paper's "
+            "statement needs v_cs(0.3 µm) below 2 m/min for every α_d, i.e. other values of "
+            "these parameters."
+        ),
+        "",
+        f"**Yield:** with the assumed E = 70 GPa, h_Y = {derived['h_y'] * 1e9:.4g} nm at 0.3 µm "
+        f"and the largest overlap of these impacts is {nums['h_max_paper'] * 1e9:.4g} nm: "
+        f"{'some impacts yield' if any_yield else 'none of them yields'}, so h_A = 0 and the "
+        "elastic and elastic-plastic models coincide here"
+        + (
+            f" (largest relative difference in h_max {nums['models_max_rel_diff_paper']:.1e}, "
+            f"same outcome in every case: {nums['models_same_status_paper']})."
+            if "models_max_rel_diff_paper" in nums
+            else "."
+        )
+        + ' The paper\'s "highly hysteretic" loops at the low velocity are therefore, in '
+        "jaxdem, the damping loops of repeated elastic contacts, not plastic hysteresis.",
+        "",
+        "**Caption vs text:** the Fig. 4 caption labels a) 2 mm/min and b) 2 m/min, the text "
+        "calls the detaching (fast) case 4a and the sticking (slow) one 4b. The panels above "
+        "are labelled by velocity.",
+        "",
+        "**Without damping** (α_d = 0) and without yield the impact is conservative: it "
+        f"detaches with e = {nums['e_alpha0'][0]:.6f} at 2 mm/min and {nums['e_alpha0'][1]:.6f} "
+        "at 2 m/min (exactly 1 in theory; at 2 mm/min the well speed is ~"
+        f"{derived['v_well'] / V_SLOW:.0f} × v0, so a relative energy error ε becomes "
+        '~(v_c/v0)² ε in e). The paper shows α_d = 0 only to illustrate "non-viscous '
+        'elastic-plastic adhesive behaviour"; in jaxdem, with no yield at these speeds, '
+        "nothing dissipates energy then, so nothing can stick.",
+        "",
+        "Decisions of MODEL.md §2 that shape these loops: the continuous yield law (eq. 13 as "
+        "printed would drop the force by 50 % at h_Y), and damping on the elastic overlap "
+        "(h − h_A)^(1/4) (identical to eq. 7 while h_A = 0, i.e. in every case above).",
+        "",
+    ]
+    if fig_models is not None:
+        lines += [
+            "### Both models where it matters (not in the paper)",
+            "",
+            f"At R_eff = 0.1 µm, v0 = {V_SMALL:g} m/s the particles yield "
+            f"(h_Y = {float(yield_overlap(limestone(r_eff=R_SMALL))) * 1e9:.3g} nm): plastic "
+            "work and the history-dependent adhesion (h_A > 0, eq. 9) make the elastic-plastic "
+            "impact stick where the elastic one detaches — the mechanism behind the widening "
+            "gap of Fig. 5.",
+            "",
+            f"![both models]({fig_models})",
+            "",
+            "| α_d | elastic (e) | elastic-plastic (e) | h_max (nm) | h_A (nm) |",
+            "|---|---|---|---|---|",
+            *model_rows,
+            "",
+        ]
+    return "\n".join(lines), nums
+
+
+def fig5_data(settings: Settings) -> dict[str, np.ndarray]:
+    """v_cs (m/s) of both models on the (α_d, R_eff) grid of Fig. 5, with status and estimate."""
+    from ._sweep import critical_sticking_velocity
+
+    radii = np.geomspace(0.1e-6, 1e-6, settings.fig5_radii)
+    a = np.asarray(settings.fig5_alphas, dtype=float)
+    params = limestone(r_eff=radii[None, :], alpha_d=a[:, None])
+    data: dict[str, np.ndarray] = {"r_eff": radii, "alpha_d": a}
+    for model in ("elastic", "elastic-plastic"):
+        res = critical_sticking_velocity(params, model=model, rtol=settings.fig5_rtol)
+        key = model.replace("-", "_")
+        data[f"v_cs_{key}"] = _np(res.v_cs)
+        data[f"status_{key}"] = np.asarray(res.status)
+        data["estimate"] = _np(res.estimate)
+    return data
+
+
+def _fig5_section(settings: Settings, out: pathlib.Path) -> tuple[str, dict]:
+    plt = _pyplot()
+    d = fig5_data(settings)
+    r_um = d["r_eff"] * 1e6
+    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
+    for i, a in enumerate(d["alpha_d"]):
+        ax.loglog(r_um, d["v_cs_elastic"][i], "-", color=f"C{i}", label=f"elastic, α_d = {a:g}")
+        ax.loglog(
+            r_um,
+            d["v_cs_elastic_plastic"][i],
+            "--",
+            color=f"C{i}",
+            label=f"elastic-plastic, α_d = {a:g}",
+        )
+        ax.loglog(r_um, d["estimate"][i], ":", color=f"C{i}", lw=0.8)
+    ax.axhline(V_FAST, color="0.4", lw=0.6)
+    ax.text(r_um[-1], V_FAST, " 2 m/min", fontsize=7, va="bottom", ha="right")
+    ax.set_xlabel("effective radius $R^{eff}$ (µm)")
+    ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
+    ax.set_title("Fig. 5 (dotted: energy estimate, MODEL.md §5)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    name = _save(fig, out, "fig5_critical_sticking_velocity.png")
+
+    ve, vp = d["v_cs_elastic"], d["v_cs_elastic_plastic"]
+    ok = (d["status_elastic"] == 0) & (d["status_elastic_plastic"] == 0)
+    logr = np.log(d["r_eff"])
+    exponents = [float(np.polyfit(logr, np.log(ve[i]), 1)[0]) for i in range(len(d["alpha_d"]))]
+    ratio = vp / ve
+    falls = bool(np.all(np.diff(ve, axis=1) < 0) and np.all(np.diff(vp, axis=1) < 0))
+    plastic_above = bool(np.all(vp >= ve * (1 - settings.fig5_rtol * 2)))
+    widening = bool(np.all(ratio[:, 0] > ratio[:, -1]))
+    more_damping = bool(np.all(np.diff(ve, axis=0) > 0) and np.all(np.diff(vp, axis=0) > 0))
+    above_est = ve / d["estimate"] - 1
+    # v_cs at 0.3 µm, interpolated in log-log (the elastic lines are straight there).
+    at_ref = np.exp([np.interp(np.log(R_PAPER), logr, np.log(ve[i])) for i in range(len(ve))])
+    rows = [
+        f"| {a:g} | {exponents[i]:+.3f} | {ve[i, 0]:.4g} | {vp[i, 0]:.4g} | {ratio[i, 0]:.3g} | "
+        f"{ratio[i, -1]:.3g} | {100 * above_est[i].min():.0f}–{100 * above_est[i].max():.0f} % |"
+        for i, a in enumerate(d["alpha_d"])
+    ]
+    nums = dict(
+        all_ok=bool(np.all(ok)),
+        exponents=exponents,
+        falls=falls,
+        plastic_above=plastic_above,
+        widening=widening,
+        more_damping=more_damping,
+        n=int(ve.size * 2),
+    )
+
+    def yes(flag: bool) -> str:
+        return "yes" if flag else "**no**"
+
+    lines = [
+        "## Fig. 5: critical sticking velocity against R_eff",
+        "",
+        "**Paper:** \"the straight lines 1', 2', 3' and 4' exhibit the results obtained in "
+        "using the elastic model, while curves 1, 2, 3 and 4 illustrate the increased role of "
+        'elastic-plastic deformation for smaller particles"; "Critical sticking velocity '
+        'v_cs decreases if the effective radius of the particle is higher"; "The '
+        "propagation of plastic deformation ... increases critical sticking velocity, "
+        "considerably deviating from the elastic solution when the particle size is "
+        'decreased. The increase of viscous damping considerably increases this tendency."',
+        "",
+        f"![Fig. 5]({name})",
+        "",
+        f"{nums['n']} critical velocities ({len(d['r_eff'])} radii from 0.1 to 1 µm, bisection "
+        f"to a relative tolerance of {settings.fig5_rtol:g}); every one found: "
+        f"{yes(nums['all_ok'])}.",
+        "",
+        "| α_d | elastic slope d ln v_cs / d ln R | elastic v_cs at 0.1 µm (m/s) | "
+        "elastic-plastic v_cs at 0.1 µm (m/s) | ratio at 0.1 µm | ratio at 1 µm | "
+        "elastic above estimate |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"- v_cs falls as R_eff grows (both models, every α_d): {yes(falls)}.",
+        "- Elastic: straight lines in log–log, slope "
+        f"{min(exponents):+.3f} to {max(exponents):+.3f}; with F_h0 fixed the energy balance "
+        "gives exactly −3/2 (the well is fixed, m_eff ∝ R³).",
+        f"- Elastic-plastic ≥ elastic: {yes(plastic_above)}; the gap widens as the particles "
+        f"get smaller: {yes(widening)}; more damping, higher v_cs: {yes(more_damping)}.",
+        f"- At 0.3 µm (log–log interpolation) the elastic v_cs is "
+        f"{at_ref[0]:.3g}–{at_ref[-1]:.3g} m/s for α_d = {d['alpha_d'][0]:g}–"
+        f"{d['alpha_d'][-1]:g}, against 2 m/min = {V_FAST:.3g} m/s: this is why the fast "
+        "impact of Fig. 4 detaches only at low damping here.",
+        "",
+        "**Differs:** the paper's Fig. 5 has no numbers we can check against beyond these "
+        "trends, and jaxdem's absolute v_cs rest on the assumed E, ρ and |a_F0|. The elastic "
+        f"v_cs lies {100 * above_est.min():.0f}–{100 * above_est.max():.0f} % above the energy "
+        "estimate √((2W/m)(1−e²)/e²) (dotted), which ignores F_h0 acting during contact "
+        "(MODEL.md §5). The elastic-plastic curves depend on the decision to damp the elastic "
+        "overlap (h − h_A)^(1/4): MODEL.md §2 records that the printed h^(1/4) moves v_cs at "
+        "0.1 µm, α_d = 0.2 by a factor of about 5.",
+        "",
+    ]
+    return "\n".join(lines), nums
+
+
+def _xi_section(settings: Settings, out: pathlib.Path, batch: Batch) -> tuple[str, dict]:
+    from ._calibrate import calibrate_damping
+
+    a = np.asarray(PAPER_ALPHAS)
+    xi = np.asarray(PAPER_XI)
+    e_all = _np(batch.outcomes["elastic"].restitution)
+    sim = np.array([[e_all[batch.index("xi", R_PAPER, v, aa)] for v in XI_V0] for aa in a])
+    exact = _np(restitution_from_damping(a))
+    alpha_exact = _np(damping_from_restitution(xi))
+    if settings.calibrate:
+        fit = calibrate_damping(xi, limestone(adhesion_force=0.0), 1.0, model="elastic")
+        alpha_fit = _np(fit.alpha_d)
+        converged = np.asarray(fit.converged)
+    else:
+        alpha_fit = np.full_like(a, np.nan)
+        converged = np.zeros(a.shape, bool)
+    rows = []
+    for i in range(len(a)):
+        fit_text = (
+            f"{alpha_fit[i]:.6f}{'' if converged[i] else ' (not converged)'}"
+            if settings.calibrate
+            else "– (skipped: --smoke)"
+        )
+        rows.append(
+            f"| {a[i]:.1f} | {xi[i]:.2f} | {sim[i, 1]:.6f} | {exact[i]:.6f} | "
+            f"{np.max(np.abs(sim[i] - exact[i])):.1e} | {fit_text} | {alpha_exact[i]:.6f} |"
+        )
+    i_worst = int(np.argmax(np.abs(exact - xi)))
+    n_rounded = int(np.sum(np.round(exact, 2) == xi))
+    nums = dict(
+        max_sim_error=float(np.max(np.abs(sim - exact[:, None]))),
+        max_paper_error=float(np.max(np.abs(exact - xi))),
+        max_fit_error=float(np.nanmax(np.abs(alpha_fit - alpha_exact)))
+        if settings.calibrate
+        else float("nan"),
+    )
+    lines = [
+        XI_HEADING,
+        "",
+        '**Paper:** "The above values of damping factors respond to coefficients of '
+        'restitution: ξ1 = 1.0; ξ2 ≈ 0.76; ξ3 ≈ 0.65; ξ4 ≈ 0.56; ξ5 ≈ 0.48" for α_d = 0, 0.2, '
+        "0.3, 0.4, 0.5.",
+        "",
+        "jaxdem's e is simulated without adhesion (F_h0 = 0, elastic) at v0 = 1e-3 and 1 m/s "
+        "(the column shows 1 m/s; the next, the larger deviation of the two from the exact "
+        "value); the exact value is Antypov & Elliott (2011), ln e = −π α_d/√(5 − α_d²); the "
+        "last two columns invert the paper's ξ: by `jaxdem.calibrate_damping` (L-BFGS with "
+        "gradients through the Gear integration, v0 = 1 m/s) and by the exact formula.",
+        "",
+        "| α_d | ξ (paper) | e (jaxdem, F_h0 = 0) | e (Antypov–Elliott) | max \\|e − exact\\| | "
+        "α_d from paper ξ (calibrate_damping) | α_d from paper ξ (exact) |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"**Agrees:** the simulated e matches the exact value to {nums['max_sim_error']:.1e} "
+        "at both velocities (it is velocity independent, as it must be for Hertz + Tsuji); the "
+        f"paper's two-digit ξ agree with the exact values to {nums['max_paper_error']:.3f}; "
+        f"{n_rounded} of {len(a)} are the exact value rounded to two digits, the largest gap "
+        f"is at α_d = {a[i_worst]:g} (exact {exact[i_worst]:.4f}, printed {xi[i_worst]:.2f}): "
+        'the paper\'s "≈" is looser than its rounding there.'
+        + (
+            f" `calibrate_damping` recovers the exact inverse to {nums['max_fit_error']:.1e}."
+            if settings.calibrate
+            else ""
+        ),
+        "",
+        "**Why it agrees:** the damping factor is applied with the reduced mass, "
+        "F_diss = α_d √(m_eff K) h^(1/4) ḣ (MODEL.md §1): the convention under which the "
+        "paper's α_d give its ξ. The inverse of a rounded ξ differs from the paper's α_d by "
+        f"up to {float(np.max(np.abs(alpha_exact - a))):.3f}: the table is only as precise as "
+        "its two digits.",
+        "",
+    ]
+    return "\n".join(lines), nums
+
+
+def _agreement_section(settings: Settings, out: pathlib.Path, batch: Batch) -> tuple[str, dict]:
+    idx_all = batch.group("agree")
+    params = _subset(batch.params, batch.v0, idx_all)
+    vb = batch.v0[idx_all]
+    rows, worst = [], {}
+    for model in settings.agree_models:
+        g = jax.tree.map(
+            lambda x: np.asarray(x)[idx_all], batch.outcomes[model]._replace(trajectory=None)
+        )
+        d = impact(params, vb, model=model, solver="diffrax")
+        gs, ds = np.asarray(g.status), np.asarray(d.status)
+        ge, de = _np(g.restitution), _np(d.restitution)
+        vc = _np(contact_velocity(params, vb))
+        kappa = vc**2 / (np.where(de > 0, de, 1.0) * vb) ** 2
+        e_diff = np.where((gs == DETACHED) & (ds == DETACHED), np.abs(ge - de), 0.0)
+        h_rel = np.abs(_np(g.max_overlap) / _np(d.max_overlap) - 1)
+        ha_rel = np.abs(_np(g.detachment_overlap) - _np(d.detachment_overlap)) / _np(d.max_overlap)
+        worst[model] = dict(
+            same_status=int(np.sum(gs == ds)),
+            n=int(gs.size),
+            e_diff=float(np.max(e_diff)),
+            e_diff_well=float(np.max(np.where(kappa < 1e3, e_diff, 0.0))),
+            h_rel=float(np.max(h_rel)),
+            ha_rel=float(np.max(ha_rel)),
+        )
+        for idx, case in enumerate(batch.cases[i] for i in idx_all):
+            rows.append(
+                f"| {model} | {case[3]:g} | {case[1] * 1e6:g} | "
+                f"{_velocity(case[2])} | {STATUS_NAMES[int(gs[idx])]} | "
+                f"{STATUS_NAMES[int(ds[idx])]} | {_fmt(ge[idx], 8)} | {_fmt(de[idx], 8)} | "
+                f"{e_diff[idx]:.1e} | {kappa[idx]:.1e} | {h_rel[idx]:.1e} | {ha_rel[idx]:.1e} |"
+            )
+    summary = [
+        f"- {m}: same outcome in {w['same_status']}/{w['n']} cases; largest |Δe| "
+        f"{w['e_diff']:.1e} ({w['e_diff_well']:.1e} where κ_e < 10³); h_max {w['h_rel']:.1e}; "
+        f"h_A/h_max {w['ha_rel']:.1e}."
+        for m, w in worst.items()
+    ]
+    lines = [
+        "## Gear against diffrax",
+        "",
+        "The paper integrates with Gear's 5th-order predictor–corrector; jaxdem does too "
+        f"({DEFAULT_STEPS_PER_CONTACT} steps per Hertz contact time, steps landed on every "
+        "phase change), and checks it against an independent adaptive solver (diffrax, phase "
+        "by phase, joined at events). κ_e = v_c²/(e v0)² is the factor by which a relative "
+        "energy error becomes a relative error in e: far below the jump-in well speed it is "
+        "huge, and both solvers' e there are only as good as κ_e × their energy accuracy.",
+        "",
+        *summary,
+        "",
+        "| model | α_d | R_eff (µm) | v0 | Gear | diffrax | e (Gear) | e (diffrax) | \\|Δe\\| "
+        "| κ_e | h_max rel. | h_A/h_max |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "The full grid and the convergence study are in `scripts/gear_vs_diffrax.py`.",
+        "",
+    ]
+    return "\n".join(lines), worst
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, desc="reproduce", unit="step")
+
+
+def reproduce(out_dir: str | os.PathLike, smoke: bool = False, progress: bool = True) -> dict:
+    """Regenerate the paper's results into `out_dir`: PNG figures and `REPORT.md`.
+
+    `smoke=True` runs tiny grids (CI). `progress` shows a tqdm bar on stderr. Returns the
+    numbers behind the report (`"timings"` in s, `"load"` the 1-minute load average at start
+    and end, and one entry per section).
+    """
+    settings = SMOKE if smoke else FULL
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    t_start = time.perf_counter()
+    results: dict[str, Any] = {"timings": {}}
+    params_text, derived = _parameters_section(settings)
+    batch: list[Batch] = []
+
+    def single_impacts() -> tuple[str, Any]:
+        batch.append(Batch(settings))
+        return "", {"n_cases": len(batch[0].cases)}
+
+    steps: list[tuple[str, Callable[[], tuple[str, Any]]]] = [
+        ("single impacts", single_impacts),
+        ("Figs. 2-4", lambda: _impacts_section(settings, out, derived, batch[0])),
+        ("Fig. 5", lambda: _fig5_section(settings, out)),
+        ("xi table", lambda: _xi_section(settings, out, batch[0])),
+        ("Gear vs diffrax", lambda: _agreement_section(settings, out, batch[0])),
+    ]
+    sections = []
+    bar = _progress_bar(len(steps), progress)
+    for name, run in steps:
+        if bar is not None:
+            bar.set_postfix_str(name)
+        t = time.perf_counter()
+        text, nums = run()
+        results["timings"][name] = time.perf_counter() - t
+        results[name] = nums
+        if text:
+            sections.append(text)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - t_start
+    load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    results["timings"]["total"] = wall
+    results["load"] = (load0, load1)
+    from . import __version__
+
+    dtype = jnp.zeros(()).dtype
+    timing = ", ".join(f"{k} {v:.1f} s" for k, v in results["timings"].items() if k != "total")
+    header = [
+        "# jaxdem reproduces Jasevičius, Kačianauskas & Tomas (2009)",
+        "",
+        '"Simulation of sticking of adhesive particles under normal impact". Every number '
+        "and figure below was computed by this run"
+        + (
+            " (**smoke run: tiny grids, no calibration — not the reproduction**)." if smoke else "."
+        ),
+        "",
+        f"- jaxdem {__version__}, jax {jax.__version__}, {dtype}, {jax.default_backend()} "
+        f"({os.cpu_count()} CPU cores visible), Python {platform.python_version()}.",
+        f"- Wall time {wall:.1f} s ({timing}; compilation included). 1-minute load average "
+        f"{load0:.2f} at the start, {load1:.2f} at the end (the machine may be shared).",
+        "- Physics decisions: MODEL.md (continuous yield law and damping on the elastic "
+        "overlap by default, §2; assumed parameters, §7).",
+        "",
+    ]
+    report = "\n".join([*header, params_text, *sections])
+    (out / REPORT_NAME).write_text(report, encoding="utf-8")
+    results["report"] = str(out / REPORT_NAME)
+    return results
