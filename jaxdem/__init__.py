@@ -16,6 +16,7 @@ from ._calibrate import CurveFit as CurveFit
 from ._calibrate import DampingFit as DampingFit
 from ._calibrate import Sensitivity as Sensitivity
 from ._calibrate import calibrate_damping as calibrate_damping
+from ._calibrate import critical_velocity_sensitivity as critical_velocity_sensitivity
 from ._calibrate import fit_restitution_curve as fit_restitution_curve
 from ._calibrate import sensitivities as sensitivities
 from ._contact import ContactHistory as ContactHistory

@@ -436,3 +436,45 @@ def fit_restitution_curve(
         restitution=np.asarray(curve),
         status=np.asarray(status).astype(int),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# The critical sticking velocity's gradient.
+
+
+def critical_velocity_sensitivity(
+    params: Params,
+    model: str = "elastic-plastic",
+    *,
+    rtol: float = 1e-5,
+    steps_per_contact: int = 400,
+) -> Sensitivity:
+    r"""$v_{cs}$ (m/s) and its gradient with respect to every parameter, where it is smooth.
+
+    $v_{cs}$ is the root of the exit kinetic energy $\Phi(v_0, p) = (v_0 e)^2$, which falls
+    linearly to zero as $v_0 \to v_{cs}^+$ (the particle barely climbs out of the well). From the
+    bisection bracket (`critical_sticking_velocity` to `rtol`), one Newton step on $\Phi$ refines
+    $v_{cs}$, and the implicit-function theorem gives
+    $\partial v_{cs}/\partial p = -(\partial\Phi/\partial p)/(\partial\Phi/\partial v_0)$, both
+    derivatives taken through the Gear integration at the bracket's detached end (relative
+    error of order `rtol`). Scalar `params`. `smooth` is False (and the gradient NaN) where
+    $v_{cs}$ was not found cleanly (non-monotone classification, out of range, undecided).
+    """
+    from ._sweep import critical_sticking_velocity
+
+    cv = critical_sticking_velocity(params, model, rtol=rtol)
+    upper = float(np.asarray(cv.upper))
+    ok = bool(np.asarray(cv.ok)) and np.isfinite(upper)
+    v1 = upper if ok else 1.0
+    sens = sensitivities(params, v1, model, "restitution", steps_per_contact=steps_per_contact)
+    e, v = sens.value, jnp.asarray(v1, sens.value.dtype)
+    phi = (v * e) ** 2
+    phi_v = 2 * v * e**2 + 2 * v**2 * e * sens.d_v0
+    smooth = jnp.asarray(ok) & sens.smooth & (phi_v > 0)
+    lower = jnp.asarray(cv.lower, v.dtype)
+    v_cs = jnp.clip(v - phi / jnp.where(smooth, phi_v, 1.0), lower, v)
+    grad = jax.tree.map(
+        lambda g: jnp.where(smooth, -2 * v**2 * e * g / phi_v, jnp.nan), sens.gradient
+    )
+    nan = jnp.full_like(v, jnp.nan)
+    return Sensitivity(jnp.where(smooth, v_cs, nan), grad, nan, smooth, sens.status)

@@ -83,6 +83,26 @@ def test_gradients_are_finite_in_grazing_cases_and_flagged_where_the_outcome_jum
     assert all(math.isnan(float(x)) for x in jax.tree.leaves(stuck.gradient))
 
 
+def test_gradient_of_the_critical_sticking_velocity_matches_central_differences():
+    """v_cs is the root of the exit energy (v0 e)^2; its gradient by the implicit-function
+    theorem against central differences of high-precision bisections."""
+    p = jaxdem.limestone(alpha_d=0.3)
+    sens = jaxdem.critical_velocity_sensitivity(p, "elastic-plastic")
+    assert bool(sens.smooth)
+
+    def v_cs(q):
+        return float(
+            jaxdem.critical_sticking_velocity(
+                q, "elastic-plastic", rtol=1e-8, steps_per_contact=400
+            ).v_cs
+        )
+
+    assert float(sens.value) == pytest.approx(v_cs(p), rel=1e-5)
+    for name in ["alpha_d", "adhesion_force"]:
+        fd = central_difference(v_cs, p, name, rel=1e-3)
+        assert float(getattr(sens.gradient, name)) == pytest.approx(fd, rel=1e-3), name
+
+
 TARGETS = np.array(
     [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, *PAPER_TABLE.values()]
 )
