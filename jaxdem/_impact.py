@@ -365,8 +365,15 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str
     leaves = list(params) + [v0]
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
     flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-    solve = _solve_differentiable if config.autodiff == "reverse" else _solve
-    out = jax.vmap(functools.partial(solve, config))(Params(*flat[:-1]), flat[-1])
+    solve = functools.partial(
+        _solve_differentiable if config.autodiff == "reverse" else _solve, config
+    )
+    if config.trajectory:
+        # A trajectory buffer written at a per-lane step index is copied whole at every step
+        # under vmap; one lane after another (lax.map) writes it in place.
+        out = jax.lax.map(lambda a: solve(*a), (Params(*flat[:-1]), flat[-1]))
+    else:
+        out = jax.vmap(solve)(Params(*flat[:-1]), flat[-1])
     return {k: o.reshape(shape + o.shape[1:]) for k, o in out.items()}
 
 
