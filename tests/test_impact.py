@@ -243,14 +243,15 @@ def test_float32_agrees_with_float64(no_adhesion, adhesive_undamped):
         *_, out64 = ref
         assert out32.restitution.dtype == jnp.float32
         # e^2 = 1 - 2 W / (m v0^2) amplifies the integration's energy error by (v_c / v0)^2; with
-        # float32's ~1e-7 that leaves 1e-3 on e only where the amplification is below ~1e3
+        # float32 (energy to ~1e-6 over a whole impact) that leaves 1e-3 on e only where the
+        # amplification is below ~1e2
         # (undamped adhesive impacts far below the well speed are left out, and counted).
         v0 = np.asarray(ref[1])
         r = np.asarray(ref[0]) if run is run_adhesive_undamped else np.full(v0.shape, 0.3e-6)
         adhesive = run is run_adhesive_undamped
         p = jaxdem.limestone(r_eff=r, adhesion_force=-2.64e-9 if adhesive else 0.0)
         amplification = (np.asarray(jaxdem.contact_velocity(p, v0)) / v0) ** 2
-        ok = amplification < 1e3
+        ok = amplification < 1e2
         assert ok.sum() >= len(ok) - 6
         np.testing.assert_array_equal(np.asarray(out32.status)[ok], np.asarray(out64.status)[ok])
         np.testing.assert_allclose(
