@@ -1,7 +1,5 @@
 """Build notebooks/calibration.ipynb (saved without outputs). Run: python scripts/build_calibration_notebook.py"""
 
-from pathlib import Path
-
 import nbformat as nbf
 
 cells = [
@@ -87,8 +85,7 @@ cells = [
         "plt.show()"
     ),
 ]
-nb = nbf.v4.new_notebook(cells=cells)
-nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-out = Path(__file__).resolve().parents[1] / "notebooks" / "calibration.ipynb"
-nbf.write(nb, out)
-print(f"wrote {out.name}")
+if __name__ == "__main__":
+    from notebook_builder import write_notebook
+
+    print(f"wrote {write_notebook(cells, 'calibration.ipynb').name}")

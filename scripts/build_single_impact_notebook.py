@@ -5,10 +5,6 @@ python scripts/build_single_impact_notebook.py
 
 from __future__ import annotations
 
-import pathlib
-
-import nbformat
-
 CELLS = [
     (
         "markdown",
@@ -201,24 +197,7 @@ for ax, v0 in zip(axes, v_small, strict=True):
 ]
 
 
-def build() -> nbformat.NotebookNode:
-    nb = nbformat.v4.new_notebook()
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    for kind, source in CELLS:
-        make = nbformat.v4.new_markdown_cell if kind == "markdown" else nbformat.v4.new_code_cell
-        nb.cells.append(make(source))
-    return nb
-
-
-def main() -> None:
-    path = pathlib.Path(__file__).resolve().parent.parent / "notebooks"
-    path.mkdir(exist_ok=True)
-    nbformat.write(build(), path / "single_impact.ipynb")
-
-
 if __name__ == "__main__":
-    main()
+    from notebook_builder import write_notebook
+
+    print(f"wrote {write_notebook(CELLS, 'single_impact.ipynb').name}")

@@ -5,10 +5,6 @@ python scripts/build_vcs_notebook.py
 
 from __future__ import annotations
 
-import pathlib
-
-import nbformat
-
 CELLS = [
     (
         "markdown",
@@ -121,24 +117,7 @@ print([f"{np.polyfit(logr, np.log(v), 1)[0]:+.3f}" for v in prop.v_cs])""",
 ]
 
 
-def build() -> nbformat.NotebookNode:
-    nb = nbformat.v4.new_notebook()
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    for kind, source in CELLS:
-        make = nbformat.v4.new_markdown_cell if kind == "markdown" else nbformat.v4.new_code_cell
-        nb.cells.append(make(source))
-    return nb
-
-
-def main() -> None:
-    path = pathlib.Path(__file__).resolve().parent.parent / "notebooks"
-    path.mkdir(exist_ok=True)
-    nbformat.write(build(), path / "critical_sticking_velocity.ipynb")
-
-
 if __name__ == "__main__":
-    main()
+    from notebook_builder import write_notebook
+
+    print(f"wrote {write_notebook(CELLS, 'critical_sticking_velocity.ipynb').name}")
