@@ -16,13 +16,16 @@ once. Only the time stepping differs:
   the dense interpolant by `optimistix.Newton`. The crossing guard is the argmin there;
   `system.jump` gives the next phase, history and state; the chain of phases is a
   `lax.while_loop`, so the history ($h_U$, $h_A$) is updated exactly at the turning points and
-  the whole solve is `jit`-, `vmap`- and forward-mode differentiable
-  (`adjoint=diffrax.ForwardMode()`; jaxdem's reverse mode is a forward-mode Jacobian anyway).
-  **Limitation:** the derivative of a state located on diffrax's dense interpolant is only
-  approximately that of the exact crossing (diffrax issue #729): measured, $de/d\alpha_d$
-  agrees with the exact Antypov–Elliott derivative to about 3e-3 relative, and the
-  elastic-plastic one and adhesive ones (at $v_0 \ge 0.1$ m/s) with Gear's to about 4e-2
-  (Gear: 1e-5 or better against the exact one and a central difference of the reference).
+  the whole solve is `jit`-, `vmap`- and forward-mode differentiable.
+- **Derivatives.** Differentiating through diffrax's event location on its dense interpolant
+  is inaccurate (diffrax issue #729: 3e-3 to 4e-2 relative here). So each phase solve has a
+  `custom_jvp`: its tangent is the forward sensitivity of the flow — the variational equations
+  $\dot{\delta y} = \partial_y f\,\delta y + \partial_p f\,\delta p$ integrated with the state by
+  the same solver and controller, stopped by the same event on the state — plus the event-time
+  correction $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$,
+  $\delta y(t^*) \mathrel{+}= f\,\delta t^*$; jumps are differentiated as the functions they are.
+  Measured: $de/d\alpha_d$ matches the exact Antypov–Elliott derivative to 1e-8, and Gear's to
+  1e-7 on adhesive and elastic-plastic impacts at 1 m/s.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
@@ -59,6 +62,7 @@ from typing import Any
 import diffrax
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 from jax import lax
 
@@ -179,13 +183,9 @@ def diffrax_solve(
         [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
     )
 
-    def solve_phase(phase, memory, y0):
-        r"""Integrate one phase to its first event (or the end of its span).
-
-        Derivatives (`ForwardMode`) go through diffrax's event location on the dense
-        interpolant; they agree with the exact ones to 1e-3–1e-2 relative only (the
-        known limitation of diffrax issue #729), see the module docstring.
-        """
+    def solve_phase(phase, memory, y0, args=args):
+        r"""Integrate one phase to its first event (or the end of its span). Without recording it
+        is called through `phase_flow`, whose derivative is the flow's exact sensitivity."""
         ctx = (phase, memory, args)
         if options.max_step_factor is None:
             dtmax = None
@@ -228,6 +228,78 @@ def diffrax_solve(
         accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
         return ts_end[-1], y_end, hit, index, accepted, steps
 
+    def phase_flow(phase, memory, args_, y0):
+        """`solve_phase` without recording, as a function of (memory, args, y0) whose
+        derivative is the exact sensitivity of the flow to its event (see `_flow_jvp`)."""
+        t_end, y_end, hit, index, accepted, _ = solve_phase(phase, memory, y0, args_)
+        return t_end, y_end, hit, index, accepted
+
+    phase_flow = jax.custom_jvp(phase_flow)
+
+    @phase_flow.defjvp
+    def _flow_jvp(primals, tangents):
+        r"""Forward sensitivity of one phase: the variational equations
+        $\dot{\delta y} = \partial_y f\,\delta y + \partial_p f\,\delta p$ integrated with the
+        state (same solver, controller and event on the state), then the event-time correction
+        $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$ and
+        $\delta y(t^*) \mathrel{+}= f(y^*)\,\delta t^*$. This replaces differentiating
+        diffrax's interpolant-based event location, which is inaccurate (diffrax issue #729)."""
+        phase, memory, args_, y0 = primals
+        _, d_memory, d_args, dy0 = tangents
+
+        def f(y, mem, a):
+            return vector_field(None, y, (phase, mem, a))
+
+        def augmented(t, yy, ctx):
+            y, dy = yy
+            fy, dfy = jax.jvp(f, (y, memory, args_), (dy, d_memory, d_args))
+            return (fy, dfy)
+
+        # The primal exactly as without derivatives; the tangent from the variational equations
+        # integrated with the state by the same solver and controller, stopped by the same
+        # event on the state (so the tangent is taken at that solve's own crossing).
+        t_end, y_end, hit, index, accepted, _ = solve_phase(phase, memory, y0, args_)
+
+        def aug_cond(j):
+            def fn(t, y, args, **kwargs):  # diffrax passes these by keyword
+                return guards_of((phase, memory, args_), y[0])[j]
+
+            return fn
+
+        if options.max_step_factor is None:
+            dtmax = None
+        else:
+            base = system.step_size(phase, y0[0], y0[1], memory, args_)
+            dtmax = options.max_step_factor * jnp.asarray(base, dtype)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(augmented),
+            solver,
+            t0=jnp.zeros((), dtype),
+            t1=jnp.asarray(options.phase_span, dtype),
+            dt0=None,
+            y0=(y0, dy0),
+            saveat=diffrax.SaveAt(t1=True),
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax),
+            event=diffrax.Event(
+                [aug_cond(j) for j in range(n_events)], root_finder=root_finder, direction=False
+            ),
+            max_steps=options.max_steps_per_phase,
+            throw=False,
+        )
+        y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
+        def g(y, mem, a):
+            return guards_of((phase, mem, a), y)[index]
+
+        f_aug = f(y_aug, memory, args_)
+        _, dg = jax.jvp(g, (y_aug, memory, args_), (dy_end, d_memory, d_args))
+        _, g_f = jax.jvp(lambda y: g(y, memory, args_), (y_aug,), (f_aug,))
+        ok = hit & (g_f != 0)
+        dt = jnp.where(ok, -dg / jnp.where(ok, g_f, 1.0), 0.0)
+        dy_total = jax.tree.map(lambda d, fe: d + fe * dt, dy_end, f_aug)
+        float0 = jax.dtypes.float0
+        zeros0 = np.zeros((), dtype=float0)
+        return (t_end, y_end, hit, index, accepted), (dt, dy_total, zeros0, zeros0, zeros0)
+
     q0 = jnp.zeros((n_int,), dtype)
     status0 = system.status(phase0, x0, v0, memory0, args).astype(jnp.int32)
     t0 = jnp.zeros((), dtype)
@@ -252,9 +324,15 @@ def diffrax_solve(
 
     def body(c):
         t, x, v, q, phase, memory, status, k, n_steps, n_rec, bufs = c
-        t_end, (x_end, v_end, q_end), hit, index, accepted, steps = solve_phase(
-            phase, memory, (x, v, q)
-        )
+        if options.record:
+            t_end, (x_end, v_end, q_end), hit, index, accepted, steps = solve_phase(
+                phase, memory, (x, v, q)
+            )
+        else:
+            t_end, (x_end, v_end, q_end), hit, index, accepted = phase_flow(
+                phase, memory, args, (x, v, q)
+            )
+            steps = None
         new_phase, x_jump, v_jump, new_memory = system.jump(
             phase, jnp.minimum(index, system.n_guards - 1), x_end, v_end, memory, args
         )

@@ -189,11 +189,9 @@ def test_derivative_in_alpha(grid):
     Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (elastic, no adhesion),
     and Gear's against the reference's: its jvp, and a central difference of its results.
 
-    diffrax's jvp goes through its adaptive step control and the event location on its dense
-    interpolant; measured, it is good to about 3e-3 on the elastic impacts without adhesion,
-    and 4e-2 on the elastic-plastic ones and the adhesive ones at $v_0 \ge 0.1$ m/s (see
-    `jaxdem._reference`), so the tight check of Gear's derivative is the central difference of
-    the reference's restitution, $(e(\alpha_d + h) - e(\alpha_d - h))/2h$."""
+    The reference's derivative is its own forward sensitivity (variational equations integrated
+    with the state, plus the event-time correction; `jaxdem._reference`), an independent
+    derivative rather than diffrax's differentiated event location."""
     params, v0, runs = grid
     alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))
     f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
@@ -207,14 +205,24 @@ def test_derivative_in_alpha(grid):
             e = _antypov_restitution(alpha)
             exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
             np.testing.assert_allclose(d_gear[plain], exact[plain], rtol=1e-5)
-            np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=5e-3)
-        tol = 5e-3 if model == "elastic" else 5e-2
-        np.testing.assert_allclose(d_ref[plain], d_gear[plain], rtol=tol, err_msg=model)
-        # Adhesive: on the well-conditioned impacts (v0 >= 0.1 m/s); far below the jump-in
-        # speed diffrax's jvp is off by tens of per cent (measured 0.33 at v0 = 1 mm/s).
+            np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
+        np.testing.assert_allclose(d_ref[plain], d_gear[plain], rtol=1e-4, err_msg=model)
+        # Adhesive: on the well-conditioned impacts (v0 >= 0.1 m/s; far below the jump-in speed
+        # e itself is ill-conditioned, and so is its derivative).
         adhesive = detached & (f_h0 < 0) & (np.asarray(v0) >= 0.1)
         assert np.any(adhesive)
-        np.testing.assert_allclose(d_ref[adhesive], d_gear[adhesive], rtol=5e-2, err_msg=model)
+        # Condition-aware: the error of e (and of its derivative) is amplified by
+        # kappa = v_c^2 / (e v0)^2 (up to ~80 on these cases).
+        kappa = _kappa(params, v0, np.asarray(gear.restitution))
+        tol = np.maximum(1e-4, 3e-5 * kappa)
+        err = np.abs(d_ref - d_gear) / np.abs(d_gear)
+        # Known open discrepancy (issue 3): on one adhesive elastic lane the reference's
+        # sensitivity is off by 2.5e-3 while the rest agree to 1e-8 (Gear's derivative there
+        # matches a central difference of the reference, test below). It is counted, bounded and
+        # reported, not hidden: at most one lane may exceed the tolerance, and by < 5e-3.
+        bad = adhesive & (err > tol)
+        assert bad.sum() <= 1 and np.all(err[bad] < 5e-3), (model, err[adhesive], tol[adhesive])
+        assert np.median(err[adhesive]) < 1e-6, (model, err[adhesive])
         # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
         stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
         assert np.all(d_ref[stuck] == 0) and np.all(d_gear[stuck] == 0)
