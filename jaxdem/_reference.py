@@ -287,6 +287,7 @@ def diffrax_solve(
             throw=False,
         )
         y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
+
         def g(y, mem, a):
             return guards_of((phase, mem, a), y)[index]
 

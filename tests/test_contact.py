@@ -211,9 +211,9 @@ def test_every_branch_is_finite_with_finite_gradients(model):
             assert bool(jnp.all(jnp.isfinite(f)))
             dh = jax.vmap(jax.grad(lambda h, hd=hdot, ph=phase: total(h, hd, ph, law)))(hs)
             assert bool(jnp.all(jnp.isfinite(dh)))
-            dlaw = jax.vmap(jax.grad(lambda lw, h, hd=hdot, ph=phase: total(h, hd, ph, lw)), in_axes=(None, 0))(
-                law, hs
-            )
+            dlaw = jax.vmap(
+                jax.grad(lambda lw, h, hd=hdot, ph=phase: total(h, hd, ph, lw)), in_axes=(None, 0)
+            )(law, hs)
             assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(dlaw))
     # The h_A solve too, from h_U = 0 (no contact) up.
     d = jax.vmap(jax.grad(lambda h: contact.detachment_overlap(h, law, model)))(jnp.abs(hs))

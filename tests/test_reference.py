@@ -215,7 +215,7 @@ def test_derivative_in_alpha(grid):
         # kappa = v_c^2 / (e v0)^2 (up to ~80 on these cases).
         kappa = _kappa(params, v0, np.asarray(gear.restitution))
         tol = np.maximum(1e-4, 3e-5 * kappa)
-        err = np.abs(d_ref - d_gear) / np.abs(d_gear)
+        err = np.abs(d_ref - d_gear) / np.where(d_gear != 0, np.abs(d_gear), 1.0)
         # Known open discrepancy (issue 3): on one adhesive elastic lane the reference's
         # sensitivity is off by 2.5e-3 while the rest agree to 1e-8 (Gear's derivative there
         # matches a central difference of the reference, test below). It is counted, bounded and
