@@ -260,38 +260,39 @@ def diffrax_solve(
         # event on the state (so the tangent is taken at that solve's own crossing).
         t_end, y_end, hit, index, accepted, _ = solve_phase(phase, memory, y0, args_)
 
-        def aug_cond(j):
-            def fn(t, y, args, **kwargs):  # diffrax passes these by keyword
-                return guards_of((phase, memory, args_), y[0])[j]
-
-            return fn
+        # The tangent solve must follow the primal's path: it stops at the primal's event (the
+        # same guard, located on its own state) or, without one, at the primal's end time.
+        def aug_cond(t, y, args, **kwargs):  # diffrax passes these by keyword
+            index_, hit_ = args
+            g_ = guards_of((phase, memory, args_), y[0])[index_]
+            return jnp.where(hit_, g_, jnp.ones_like(g_))
 
         if options.max_step_factor is None:
             dtmax = None
         else:
             base = system.step_size(phase, y0[0], y0[1], memory, args_)
             dtmax = options.max_step_factor * jnp.asarray(base, dtype)
+        span = jnp.asarray(options.phase_span, dtype)
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(augmented),
             solver,
             t0=jnp.zeros((), dtype),
-            t1=jnp.asarray(options.phase_span, dtype),
+            t1=jnp.where(hit, span, jnp.maximum(t_end, jnp.finfo(dtype).tiny)),
             dt0=None,
             y0=(y0, dy0),
+            args=(index, hit),
             saveat=diffrax.SaveAt(t1=True),
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax),
-            event=diffrax.Event(
-                [aug_cond(j) for j in range(n_events)], root_finder=root_finder, direction=False
-            ),
+            event=diffrax.Event(aug_cond, root_finder=root_finder, direction=False),
             max_steps=options.max_steps_per_phase,
             throw=False,
         )
         y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
+        f_aug = f(y_aug, memory, args_)
 
         def g(y, mem, a):
             return guards_of((phase, mem, a), y)[index]
 
-        f_aug = f(y_aug, memory, args_)
         _, dg = jax.jvp(g, (y_aug, memory, args_), (dy_end, d_memory, d_args))
         _, g_f = jax.jvp(lambda y: g(y, memory, args_), (y_aug,), (f_aug,))
         ok = hit & (g_f != 0)
