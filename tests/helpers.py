@@ -13,6 +13,16 @@ import numpy as np
 ALPHAS = np.round(np.arange(0.1, 0.81, 0.1), 10)
 PAPER_TABLE = {0.2: 0.76, 0.3: 0.65, 0.4: 0.56, 0.5: 0.48}
 V_MM_PER_MIN = 1e-3 / 60.0
+#: The parameters whose derivatives are checked against central differences.
+DIFFERENTIATED = (
+    "alpha_d",
+    "youngs_modulus",
+    "adhesion_force",
+    "separation",
+    "yield_strength",
+    "kappa_p",
+    "r_eff",
+)
 
 
 def antypov_elliott_restitution(alpha):

@@ -6,20 +6,12 @@ import math
 import jax
 import numpy as np
 import pytest
-from helpers import PAPER_TABLE
+from helpers import DIFFERENTIATED, PAPER_TABLE
 
 import jaxdem
 from jaxdem._cli import main
 
-FITTED = [
-    "alpha_d",
-    "youngs_modulus",
-    "adhesion_force",
-    "separation",
-    "yield_strength",
-    "kappa_p",
-    "r_eff",
-]
+FITTED = DIFFERENTIATED
 
 
 def central_difference(f, p, name, rel=1e-5):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from helpers import (
     ALPHAS,
+    DIFFERENTIATED,
     PAPER_TABLE,
     V_MM_PER_MIN,
     antypov_elliott_restitution,
@@ -211,19 +212,7 @@ def test_grad_of_restitution_matches_central_difference(model):
         return jaxdem.impact(q, v, model).restitution
 
     grads, dv = jax.grad(e_of, argnums=(0, 1))(p, v0)
-    checked = (
-        ["alpha_d"]
-        if model == "elastic"
-        else [
-            "alpha_d",
-            "youngs_modulus",
-            "adhesion_force",
-            "separation",
-            "yield_strength",
-            "kappa_p",
-            "r_eff",
-        ]
-    )
+    checked = ["alpha_d"] if model == "elastic" else list(DIFFERENTIATED)
     for name in checked:
         x = float(getattr(p, name))
         d = 1e-5 * abs(x)
