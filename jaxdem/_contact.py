@@ -240,6 +240,24 @@ def adhesion_limit(h_a: Array, adhesion_force: Array, limit_slope: Array) -> Arr
     return adhesion_force - limit_slope * h_a
 
 
+def range_adhesion(
+    h: Array, h_a: Array, adhesion_force: Array, separation: Array, limit_slope: Array
+) -> Array:
+    r"""Eq. 10 as the smooth function it is on the attraction range, without the cut-off (N).
+
+    The same expression as `detachment_adhesion`, continued analytically past both ends of the
+    range $a_{F0} \le s \le 0$ (it is singular only at $s = |a_{F0}|$, far inside contact;
+    $s$ is clipped to $|a_{F0}|/2$ to keep every input finite). This is the right-hand side of
+    the *range phase* of an integration: a step (or a Runge–Kutta stage) that overshoots the
+    event ending the phase then sees the same smooth law, not the cut-off at the range edge,
+    whose step of $F_{h0}/4$ would spoil the step's order and its sensitivities.
+    """
+    a = -separation
+    d = a + jnp.minimum(h - h_a, 0.5 * separation)  # <= a/2 < 0
+    plastic = -limit_slope * h_a * separation**3 / jnp.abs(d) ** 3
+    return plastic + adhesion_force * a**2 / d**2
+
+
 def detachment_adhesion(
     h: Array, h_a: Array, adhesion_force: Array, separation: Array, limit_slope: Array
 ) -> Array:
@@ -249,14 +267,13 @@ def detachment_adhesion(
               + \frac{F_{h0}a_{F0}^2}{(a_{F0}+s)^2}.$$
 
     Continuous with $F_A$ (eq. 9) at $s = 0$; zero beyond the range ($s < a_{F0}$). With
-    $h_A = 0$ it is the jump-in law, eq. 8.
+    $h_A = 0$ it is the jump-in law, eq. 8. (`range_adhesion` is the same law without the
+    cut-off, which the integrators use inside the range phase.)
     """
-    a = -separation
     s = h - h_a
-    inside = (s >= a) & (s <= 0)
-    d = jnp.where(inside, a + s, a)
-    plastic = -limit_slope * h_a * separation**3 / jnp.abs(d) ** 3
-    return jnp.where(inside, plastic + adhesion_force * a**2 / d**2, jnp.zeros_like(h))
+    inside = (s >= -separation) & (s <= 0)
+    f = range_adhesion(h, h_a, adhesion_force, separation, limit_slope)
+    return jnp.where(inside, f, jnp.zeros_like(h))
 
 
 def elastic_plastic_force(h: Array, plastic_stiffness: Array) -> Array:
@@ -338,7 +355,9 @@ def phase_forces(
     """
     h_a = history.h_a
     damp = lambda overlap: tsuji_damping(overlap, hdot, law.alpha_d, law.mass, law.stiffness)  # noqa: E731
-    f_range = detachment_adhesion(h, h_a, law.adhesion_force, law.separation, law.limit_slope)
+    # In the range phase the law is eq. 10 continued smoothly past the range's ends (the phase's
+    # events end it there; `normal_force` reads the phase off h, so it cuts off at the edge).
+    f_range = range_adhesion(h, h_a, law.adhesion_force, law.separation, law.limit_slope)
     f_load = law.adhesion_force + loading_spring(h, law, model)
     f_unload = unloading_force(h, h_a, law)
     d_load = damp(h)

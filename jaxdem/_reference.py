@@ -24,8 +24,13 @@ once. Only the time stepping differs:
   the same solver and controller, stopped by the same event on the state — plus the event-time
   correction $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$,
   $\delta y(t^*) \mathrel{+}= f\,\delta t^*$; jumps are differentiated as the functions they are.
-  Measured: $de/d\alpha_d$ matches the exact Antypov–Elliott derivative to 1e-8, and Gear's to
-  1e-7 on adhesive and elastic-plastic impacts at 1 m/s.
+  Measured (`tests/test_reference.py`, 66 detached impacts of both models): $de/d\alpha_d$
+  matches the exact Antypov–Elliott derivative to 1e-8, and Gear's to 2e-8 (1.4e-7 on the slow
+  adhesive impacts, whose $e$ is ill-conditioned). This needs a smooth right-hand side within
+  each phase, overshooting stages included: in the range phase the force is eq. 10 continued
+  past the range's ends (`jaxdem.contact.range_adhesion`), not cut off at the edge — with the
+  cut-off, a Runge–Kutta step straddling the exit saw a step of $F_{h0}/4$ in its last stages,
+  and on one impact the sensitivity was off by 2.5e-3 though the value was right.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the

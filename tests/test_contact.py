@@ -112,6 +112,25 @@ def test_force_steps_by_quarter_f_h0_at_range_edge():
     np.testing.assert_array_equal(beyond, 0.0)
 
 
+def test_range_phase_continues_eq_10_past_the_range_ends():
+    """Inside the range *phase* the law is eq. 10 continued analytically (no step of F_h0/4 at
+    the edge, no cut-off at contact), so an integration step that overshoots the phase's event
+    sees a smooth right-hand side; the phase read off h still cuts off at the edge."""
+    p = jaxdem.limestone()
+    c = si_constants(p)
+    law = jaxdem.contact_law(p)
+    h_a, a = 2e-10, c["a"]
+    hist = jaxdem.ContactHistory(jnp.asarray(3e-10), jnp.asarray(h_a), jnp.asarray(True))
+    s = np.array([a * 1.05, a * 1.001, a, 0.5 * a, 0.0, -0.001 * a, -0.05 * a])
+    h = jnp.asarray(s + h_a)
+    f_phase, d_phase = contact.phase_forces(contact.RANGE, h, 1.0, hist, law, EP)
+    np.testing.assert_allclose(f_phase, np_detachment(s, h_a, c), rtol=1e-12)
+    np.testing.assert_array_equal(d_phase, 0.0)  # no damping out of contact (default model)
+    # Read off h, the state beyond the edge is apart: no force there.
+    f_read, _ = contact.normal_force(h[:2], jnp.zeros(2), hist, law, EP)
+    np.testing.assert_array_equal(f_read, 0.0)
+
+
 def test_eq_8_and_10_match_independent_formulas():
     p = jaxdem.limestone()
     c = si_constants(p)

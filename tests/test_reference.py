@@ -206,23 +206,14 @@ def test_derivative_in_alpha(grid):
             exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
             np.testing.assert_allclose(d_gear[plain], exact[plain], rtol=1e-5)
             np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
-        np.testing.assert_allclose(d_ref[plain], d_gear[plain], rtol=1e-4, err_msg=model)
-        # Adhesive: on the well-conditioned impacts (v0 >= 0.1 m/s; far below the jump-in speed
-        # e itself is ill-conditioned, and so is its derivative).
-        adhesive = detached & (f_h0 < 0) & (np.asarray(v0) >= 0.1)
-        assert np.any(adhesive)
-        # Condition-aware: the error of e (and of its derivative) is amplified by
-        # kappa = v_c^2 / (e v0)^2 (up to ~80 on these cases).
-        kappa = _kappa(params, v0, np.asarray(gear.restitution))
-        tol = np.maximum(1e-4, 3e-5 * kappa)
+        # Every detached impact, adhesive or not, slow or fast: the two derivatives are computed
+        # independently (Gear's loop differentiated; the reference's variational equations and
+        # event-time corrections), and agree to 1e-6 (measured: 2e-8, 1.4e-7 on the slow
+        # adhesive impacts whose e is ill-conditioned).
+        adhesive = detached & (f_h0 < 0)
+        assert np.any(adhesive) and np.any(adhesive & (np.asarray(v0) < 0.1))
         err = np.abs(d_ref - d_gear) / np.where(d_gear != 0, np.abs(d_gear), 1.0)
-        # Known open discrepancy (issue 3): on one adhesive elastic lane the reference's
-        # sensitivity is off by 2.5e-3 while the rest agree to 1e-8 (Gear's derivative there
-        # matches a central difference of the reference, test below). It is counted, bounded and
-        # reported, not hidden: at most one lane may exceed the tolerance, and by < 5e-3.
-        bad = adhesive & (err > tol)
-        assert bad.sum() <= 1 and np.all(err[bad] < 5e-3), (model, err[adhesive], tol[adhesive])
-        assert np.median(err[adhesive]) < 1e-6, (model, err[adhesive])
+        assert np.all(err[detached] <= 1e-6), (model, err[detached])
         # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
         stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
         assert np.all(d_ref[stuck] == 0) and np.all(d_gear[stuck] == 0)
