@@ -413,6 +413,25 @@ def normal_force(
     return f_cons + f_diss, new
 
 
+def range_potential(h: Array, history: ContactHistory, law: ContactLaw) -> Array:
+    r"""The potential of the range phase, $U$ of eq. 10 from the range edge (J), continued
+    analytically past the range's ends like `range_adhesion` (whose negative derivative it is):
+
+    $U = F_{h0}(|a|^2/u - |a|/2) + P(|a|/8 - |a|^3/(2u^2))$, $u = |a_{F0}| - s$, $s = h - h_A$,
+    $P = \pi R p_f\kappa_p h_A$; $U = 0$ at the edge $s = a_{F0}$ and $U > 0$ beyond it (the
+    continued attraction would pull the particle back).
+    """
+    return _range_potential(h - history.h_a, history.h_a, law)
+
+
+def _range_potential(s: Array, h_a: Array, law: ContactLaw) -> Array:
+    """`range_potential` of the elastic overlap $s = h - h_A$."""
+    sep = law.separation
+    p = law.limit_slope * h_a
+    u = sep - jnp.minimum(s, 0.5 * sep)  # >= sep/2 > 0, as in `range_adhesion`
+    return law.adhesion_force * (sep**2 / u - sep / 2) + p * (sep / 8 - sep**3 / (2 * u**2))
+
+
 def potential_energy(h: Array, history: ContactHistory, law: ContactLaw) -> Array:
     r"""Potential $U(h)$ (J) along the current elastic branch, from the range edge ($U = 0$ there).
 
@@ -425,8 +444,7 @@ def potential_energy(h: Array, history: ContactHistory, law: ContactLaw) -> Arra
     sep = law.separation
     s = h - history.h_a
     p = law.limit_slope * history.h_a
-    u = sep - jnp.clip(s, -sep, 0.0)
-    u_range = law.adhesion_force * (sep**2 / u - sep / 2) + p * (sep / 8 - sep**3 / (2 * u**2))
+    u_range = _range_potential(jnp.clip(s, -sep, 0.0), history.h_a, law)
     u_contact = law.adhesion_force * sep / 2 - 3.0 * p * sep / 8
     f_a = adhesion_limit(history.h_a, law.adhesion_force, law.limit_slope)
     u_branch = u_contact + f_a * s + 0.4 * law.stiffness * _positive_power(s, 2.5)

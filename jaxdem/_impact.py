@@ -37,6 +37,7 @@ from ._contact import (
     detachment_overlap,
     phase_forces,
     potential_energy,
+    range_potential,
     scaled_law,
 )
 from ._gear import MAX_STEPS_REACHED, GearOptions, gear_solve
@@ -76,7 +77,8 @@ class ImpactSystem:
 
     - `acceleration`: $-F/m$ in the current phase (eq. 2);
     - `guards`: functions that cross zero from above where the phase ends — contact onset
-      $s = 0$, leaving the range $s = a_{F0}$, the turning point $\dot h = 0$, yield $h = h_Y$,
+      $s = 0$, leaving the range $s = a_{F0}$ (`leaving_range`), the turning point
+      $\dot h = 0$, yield $h = h_Y$,
       reloading past $h_U$, entering the detachment range $s = 0$;
     - `jump`: the next phase and history (at a turning point $h_U \leftarrow h$ and $h_A$ from
       eq. 9, and $s$ re-anchored), the state placed exactly on the crossing;
@@ -107,9 +109,33 @@ class ImpactSystem:
         y = law.yield_overlap - memory.h_a - s if self.model.plastic else one
         g0 = jnp.select([phase == RANGE, phase == UNLOADING], [-s, memory.h_u - memory.h_a - s], v)
         g1 = jnp.select(
-            [phase == RANGE, phase == LOADING, phase == UNLOADING], [s + law.separation, y, s], one
+            [phase == RANGE, phase == LOADING, phase == UNLOADING],
+            [self.leaving_range(s, v, memory, args), y, s],
+            one,
         )
         return jnp.stack([g0, g1])
+
+    def leaving_range(self, s, v, memory: ContactHistory, args: ImpactArgs):
+        r"""The guard that ends the range phase at its outer edge $s = a_{F0}$ (internal units),
+
+        $$g = s + |a_{F0}| + |a_{F0}|\left(\frac{-\dot h}{v_e} - 1\right),\qquad
+          v_e = \sqrt{2E/m^{eff}},\quad E = \tfrac12 m^{eff}\dot h^2 + U(s),$$
+
+        after the first turning point ($U$: `jaxdem.contact.range_potential`), and
+        $g = s + |a_{F0}|$ before it. The range phase is conservative, so $E$ is constant and
+        $v_e$ is the exit speed; $-\dot h/v_e - 1 > 0$ inside the well ($U < 0$), $= 0$ at the
+        edge ($U = 0$), $< 0$ beyond it and whenever $\dot h > 0$. So $g$ vanishes exactly at the
+        crossing and stays negative after it, even where the law the integrators use in this
+        phase (eq. 10 continued past the edge, `range_adhesion`) would pull a slow particle back
+        within one step: a step that overshoots and returns still sees $g < 0$ at its end, as a
+        plain $s + |a_{F0}|$ would not. (With $E \le 0$ the impact is stuck already.)
+        """
+        law = args.law
+        energy = 0.5 * law.mass * v**2 + range_potential(s + memory.h_a, memory, law)
+        moving_out = (memory.h_u > 0) & (energy > 0)
+        v_exit = jnp.sqrt(jnp.where(moving_out, 2.0 * energy / law.mass, 1.0))
+        excess = jnp.where(moving_out, -v / v_exit - 1.0, jnp.zeros_like(v))
+        return s + law.separation * (1.0 + excess)
 
     def jump(self, phase, index, s, v, memory: ContactHistory, args: ImpactArgs):
         law = args.law

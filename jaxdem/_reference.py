@@ -30,7 +30,10 @@ once. Only the time stepping differs:
   each phase, overshooting stages included: in the range phase the force is eq. 10 continued
   past the range's ends (`jaxdem.contact.range_adhesion`), not cut off at the edge — with the
   cut-off, a Runge–Kutta step straddling the exit saw a step of $F_{h0}/4$ in its last stages,
-  and on one impact the sensitivity was off by 2.5e-3 though the value was right.
+  and on one impact the sensitivity was off by 2.5e-3 though the value was right. The
+  continued attraction would pull a slow particle back across the edge within one step, which
+  a guard $s + |a_{F0}|$ checked at step ends would miss; the exit guard
+  (`jaxdem.ImpactSystem.leaving_range`) is written to stay negative after the crossing.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the

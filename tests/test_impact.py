@@ -385,3 +385,37 @@ def test_console_script_is_installed():
         [sys.executable, "-m", "jaxdem._cli", "--version"], capture_output=True, text=True
     )
     assert exe.returncode == 0 and "jaxdem" in exe.stdout
+
+
+def test_range_exit_guard_vanishes_at_the_edge_and_stays_negative_beyond():
+    """The guard ending the range phase outwards (`ImpactSystem.leaving_range`) along the
+    conservative path of a slow exit: positive in the well, zero at the edge s = a_F0, negative
+    beyond it (where the continued eq. 10 would pull the particle back) and once moving inward
+    again, so a step that overshoots the edge and returns cannot hide the crossing."""
+    from jaxdem._contact import range_potential, scaled_law
+    from jaxdem._impact import ImpactArgs, ImpactSystem
+
+    law, _ = scaled_law(jaxdem.contact_law(jaxdem.limestone(alpha_d=0.0)))
+    system = ImpactSystem(jaxdem.ContactModel.named("elastic"), 400)
+    sep = float(law.separation)
+    turned = jaxdem.ContactHistory(jnp.asarray(5.0), jnp.asarray(0.0), jnp.asarray(False))
+    energy = 1e-6  # internal units: an exit speed 1e-3 of the well's
+    inside = np.linspace(-0.999, -0.001, 7) * sep
+    beyond = -sep * (1 + np.array([1e-9, 1e-6, 1e-4]))  # the turning point: 3e-4
+    s = jnp.asarray(np.concatenate([inside, beyond]))
+    u = range_potential(s, turned, law)
+    speed = jnp.sqrt(2 * (energy - u) / law.mass)
+    assert bool(jnp.all(energy - u > 0))
+
+    def guard(s_, v_, memory):
+        return system.leaving_range(s_, v_, memory, ImpactArgs(law, jnp.asarray(1.0)))
+
+    out, back = guard(s, -speed, turned), guard(s, speed, turned)
+    n = len(inside)
+    assert bool(jnp.all(out[:n] > 0)) and bool(jnp.all(out[n:] < 0))
+    assert bool(jnp.all(back < 0))
+    edge = guard(jnp.asarray(-sep), -jnp.sqrt(2 * energy / law.mass), turned)
+    assert abs(float(edge)) < 1e-12 * sep
+    # Before the first turning point (approach) it is the plain distance to the edge.
+    fresh = jaxdem.ContactHistory.fresh(s)
+    np.testing.assert_allclose(guard(s, speed, fresh), s + sep, rtol=1e-14, atol=1e-15 * sep)

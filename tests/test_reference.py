@@ -184,6 +184,21 @@ def test_reference_physics(grid):
         assert np.all(np.abs(total - kinetic) <= 5e-9 * scale), model
 
 
+def test_slow_exits_are_not_missed():
+    r"""A conservative adhesive impact leaves the range as slowly as it came (e = 1). Far below
+    the well speed the exit is slow, and the attraction continued past the edge (the smooth law
+    of the range phase) would pull the particle back within one Runge–Kutta step; the exit guard
+    still sees the crossing (`ImpactSystem.leaving_range`), so every case detaches, with e = 1
+    within the conditioning ($\kappa_e$ up to 1e8 here)."""
+    v0 = jnp.asarray([1e-3 / 60, 1e-4])[:, None]
+    params = jaxdem.limestone(alpha_d=0.0, r_eff=jnp.asarray(RADII)[None, :])
+    out = jaxdem.impact(params, v0, model="elastic", solver="diffrax")
+    assert np.all(np.asarray(out.status) == jaxdem.DETACHED), np.asarray(out.status)
+    kappa = _kappa(params, jnp.broadcast_to(v0, out.restitution.shape), 1.0)
+    bound = 5e-9 + EPS_ENERGY * kappa / 2
+    assert np.all(np.abs(np.asarray(out.restitution) - 1) <= bound), (out.restitution, bound)
+
+
 def test_derivative_in_alpha(grid):
     r"""$\partial e/\partial\alpha_d$ (forward mode, under `jit` of the vmapped solve) against
     Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (elastic, no adhesion),
