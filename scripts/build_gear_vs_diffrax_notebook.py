@@ -127,6 +127,33 @@ plt.show()""",
     ),
     (
         "markdown",
+        """## The derivative $\\partial e/\\partial\\alpha_d$
+
+Forward mode under `jit` of the vmapped solve, both solvers on the same grid. They are computed
+independently: Gear's loop is differentiated as it runs (the event landing included), while the
+reference integrates the variational equations with the state, phase by phase, and corrects
+for the shift of each event time (diffrax's own differentiation of its interpolated event
+location is inaccurate, diffrax issue #729). The plot gives their relative difference on every
+detached impact against the condition number $\\kappa_e$ of $e$.""",
+    ),
+    (
+        "code",
+        """d = gvd.derivatives(smoke=SMOKE, models=models)
+fig, ax = plt.subplots(figsize=(5.5, 4))
+for model, c in d.items():
+    m = c["detached"]
+    ax.loglog(c["kappa"][m], np.maximum(c["err"][m], 1e-17), "o", label=model, alpha=0.7)
+ax.axhline(1e-6, color="k", lw=0.8, ls=":", label="$10^{-6}$")
+ax.set_xlabel(r"condition number $\\kappa_e = v_c^2/(e v_0)^2$")
+ax.set_ylabel(r"relative difference in $\\partial e/\\partial\\alpha_d$")
+ax.grid(True, which="both", alpha=0.3)
+ax.legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(figures / "gear_vs_diffrax_derivative.png", dpi=120)
+plt.show()""",
+    ),
+    (
+        "markdown",
         """## What this shows
 
 - Gear and diffrax agree on stuck/detached on every case of the grid, and on $e$, $h_{max}$ and
@@ -134,8 +161,9 @@ plt.show()""",
   (`gvd.HIGH_STEPS`), where the comparison is not limited by the conditioning of $e$.
 - Landing on the phase boundaries is what keeps Gear's order: without it the error in $e$ falls
   at about first order and stays orders of magnitude above the landed scheme's.
-- The derivatives: `tests/test_reference.py` checks $\\partial e/\\partial\\alpha_d$ of both
-  solvers against the exact one and against each other.""",
+- The derivatives $\\partial e/\\partial\\alpha_d$ of the two solvers agree on every detached
+  impact (to about $10^{-8}$ where $e$ is well conditioned); `tests/test_reference.py` also
+  checks both against the exact Antypov–Elliott derivative.""",
     ),
 ]
 

@@ -13,7 +13,10 @@ $\kappa_e = v_c^2/(e\,v_0)^2$. Far below the jump-in well speed (about 0.03 m/s 
 $\max(\mathrm{tol}, \epsilon_{ref}\kappa_e)$, with $\epsilon_{ref}$ the reference's energy
 accuracy, measured here on the conservative impact ($\alpha_d = 0$, elastic: $e = 1$ exactly).
 
-Usage: `python scripts/gear_vs_diffrax.py [--smoke] [--high STEPS]`.
+Then $\partial e/\partial\alpha_d$ by both solvers on the same grid (forward mode).
+
+Usage: `python scripts/gear_vs_diffrax.py [--smoke] [--high STEPS] [--no-derivatives]
+[--no-convergence]`.
 """
 
 from __future__ import annotations
@@ -137,6 +140,39 @@ def table(
     return dict(eps_ref=eps_ref, results=results)
 
 
+def derivatives(smoke: bool = False, models=("elastic", "elastic-plastic")) -> dict:
+    r"""$\partial e/\partial\alpha_d$ on the grid by both solvers, forward mode under `jit` of the
+    vmapped solve: Gear's loop differentiated, against the reference's own forward sensitivity
+    (variational equations plus event-time corrections). Prints and returns the largest
+    relative difference over the impacts both solvers call detached."""
+    params, v0 = grid(smoke)
+    alpha = jnp.broadcast_to(params.alpha_d, v0.shape)
+    out = {}
+    for model in models:
+        d = {}
+        for solver in ("gear", "diffrax"):
+
+            def solve(a, solver=solver, model=model):
+                p = params._replace(alpha_d=a)
+                return jaxdem.impact(p, v0, model=model, solver=solver, autodiff="forward")
+
+            t = time.perf_counter()
+            primal, tangent = jax.jit(lambda a: jax.jvp(solve, (a,), (jnp.ones_like(a),)))(alpha)
+            d[solver] = (primal, np.asarray(tangent.restitution), time.perf_counter() - t)
+        (g, dg, tg), (r, dr, tr) = d["gear"], d["diffrax"]
+        detached = np.asarray(g.detached) & np.asarray(r.detached)
+        kappa = np.where(detached, condition_number(params, v0, r.restitution), 1.0)
+        err = np.where(detached, rel_diff(dg, dr), 0.0)
+        well = detached & (kappa < 1e2)
+        out[model] = dict(err=err, kappa=kappa, detached=detached, gear=dg, diffrax=dr)
+        print(
+            f"{model:16s} de/dalpha_d, {int(detached.sum())} detached impacts: max rel diff "
+            f"{err[detached].max():.1e} (where kappa_e < 100: {err[well].max():.1e}), "
+            f"median {np.median(err[detached]):.1e}  [gear {tg:.0f} s, diffrax {tr:.0f} s]"
+        )
+    return out
+
+
 def antypov_elliott_restitution(alpha_d):
     r"""The exact restitution of a Hertz + Tsuji impact without adhesion (Antypov & Elliott
     2011), independent of $v_0$: $\ln e = -\pi\alpha_d/\sqrt{5 - \alpha_d^2}$."""
@@ -192,8 +228,11 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true", help="a small grid (seconds)")
     parser.add_argument("--high", type=int, default=HIGH_STEPS, help="the higher step count")
     parser.add_argument("--no-convergence", action="store_true")
+    parser.add_argument("--no-derivatives", action="store_true")
     args = parser.parse_args()
     table(args.smoke, args.high)
+    if not args.no_derivatives:
+        derivatives(args.smoke)
     if not args.no_convergence:
         steps = (50, 200, 800) if args.smoke else (25, 50, 100, 200, 400, 800, 1600, 3200)
         convergence(steps=steps, adhesion_force=0.0, exact=True)
