@@ -37,7 +37,6 @@ from ._contact import (
     detachment_overlap,
     phase_forces,
     potential_energy,
-    range_potential,
     scaled_law,
 )
 from ._gear import MAX_STEPS_REACHED, GearOptions, gear_solve
@@ -77,9 +76,11 @@ class ImpactSystem:
 
     - `acceleration`: $-F/m$ in the current phase (eq. 2);
     - `guards`: functions that cross zero from above where the phase ends — contact onset
-      $s = 0$, leaving the range $s = a_{F0}$ (`leaving_range`), the turning point
+      $s = 0$, leaving the range $s = a_{F0}$, the turning point
       $\dot h = 0$, yield $h = h_Y$,
       reloading past $h_U$, entering the detachment range $s = 0$;
+    - `event_guards`: the same, one-sided at the range exit (`leaving_range`), for the diffrax
+      reference, which tests signs at step ends only;
     - `jump`: the next phase and history (at a turning point $h_U \leftarrow h$ and $h_A$ from
       eq. 9, and $s$ re-anchored), the state placed exactly on the crossing;
     - `status`: detached or definitively stuck (MODEL.md §3);
@@ -103,39 +104,53 @@ class ImpactSystem:
         f_cons, f_diss = self._forces(phase, s, v, memory, args)
         return -(f_cons + f_diss) / args.law.mass
 
-    def guards(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+    def guards(self, phase, s, v, memory: ContactHistory, args: ImpactArgs, one_sided=False):
+        """The phase's guards (see the class docstring); with `one_sided`, the range exit is
+        `leaving_range` instead of $s + |a_{F0}|$ (`event_guards`)."""
         law = args.law
         one = jnp.ones_like(s)
         y = law.yield_overlap - memory.h_a - s if self.model.plastic else one
         g0 = jnp.select([phase == RANGE, phase == UNLOADING], [-s, memory.h_u - memory.h_a - s], v)
-        g1 = jnp.select(
-            [phase == RANGE, phase == LOADING, phase == UNLOADING],
-            [self.leaving_range(s, v, memory, args), y, s],
-            one,
-        )
+        exit_ = self.leaving_range(s, v, memory, args) if one_sided else s + law.separation
+        g1 = jnp.select([phase == RANGE, phase == LOADING, phase == UNLOADING], [exit_, y, s], one)
         return jnp.stack([g0, g1])
 
+    def event_guards(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        """`guards` for an integrator that tests their signs at step ends only (the diffrax
+        reference): zero at the same crossings, and negative after the range exit even where
+        the plain guard would come back (`leaving_range`). Gear finds such dips itself (from
+        the guard's minimum along the step), so it keeps the cheaper plain guards."""
+        return self.guards(phase, s, v, memory, args, one_sided=True)
+
     def leaving_range(self, s, v, memory: ContactHistory, args: ImpactArgs):
-        r"""The guard that ends the range phase at its outer edge $s = a_{F0}$ (internal units),
+        r"""The guard that ends the range phase at its outer edge $s = a_{F0}$ (internal units):
 
-        $$g = s + |a_{F0}| + |a_{F0}|\left(\frac{-\dot h}{v_e} - 1\right),\qquad
-          v_e = \sqrt{2E/m^{eff}},\quad E = \tfrac12 m^{eff}\dot h^2 + U(s),$$
+        $$g = s + |a_{F0}| - 2|a_{F0}|\,\frac{\dot h_+}{\dot h_+ + v_{well}},\qquad
+          \dot h_+ = \max(\dot h, 0),\quad v_{well} = \sqrt{|F_A|\,|a_{F0}|/m^{eff}},$$
 
-        after the first turning point ($U$: `jaxdem.contact.range_potential`), and
-        $g = s + |a_{F0}|$ before it. The range phase is conservative, so $E$ is constant and
-        $v_e$ is the exit speed; $-\dot h/v_e - 1 > 0$ inside the well ($U < 0$), $= 0$ at the
-        edge ($U = 0$), $< 0$ beyond it and whenever $\dot h > 0$. So $g$ vanishes exactly at the
-        crossing and stays negative after it, even where the law the integrators use in this
-        phase (eq. 10 continued past the edge, `range_adhesion`) would pull a slow particle back
-        within one step: a step that overshoots and returns still sees $g < 0$ at its end, as a
-        plain $s + |a_{F0}|$ would not. (With $E \le 0$ the impact is stuck already.)
+        after the first turning point, and $g = s + |a_{F0}|$ before it. Moving out
+        ($\dot h \le 0$) it is the distance to the edge, so it vanishes exactly at the crossing
+        with the same gradient there. The second term makes it negative once the particle moves
+        inward again: the law the integrators use in this phase (eq. 10 continued past the edge,
+        `range_adhesion`) pulls a slow particle back across the edge, and a step that overshoots
+        and returns would end with $s + |a_{F0}| > 0$ and hide the crossing. After the return
+        the particle moves at most $\dot h\,\Delta t$ inward in a step of length $\Delta t$,
+        and $g < 0$ as long as $\Delta t(\dot h + v_{well}) < 2|a_{F0}|$. A step of the diffrax
+        reference in this phase is at most $1/16$ of a crossing of the range at
+        $\max(|\dot h_0|, v_{well})$, $\dot h_0$ the speed leaving contact, which no speed in
+        the phase exceeds (`step_size` and `max_step_factor`): $\Delta t(\dot h + v_{well})
+        \le |a_{F0}|/8$, a margin of 16. (After the turning point $\dot h > 0$ in the range
+        happens only so: a particle that cannot leave is stuck before.) `event_guards` uses it;
+        `guards` keeps the plain $s + |a_{F0}|$ for Gear, which finds such dips itself.
         """
         law = args.law
-        energy = 0.5 * law.mass * v**2 + range_potential(s + memory.h_a, memory, law)
-        moving_out = (memory.h_u > 0) & (energy > 0)
-        v_exit = jnp.sqrt(jnp.where(moving_out, 2.0 * energy / law.mass, 1.0))
-        excess = jnp.where(moving_out, -v / v_exit - 1.0, jnp.zeros_like(v))
-        return s + law.separation * (1.0 + excess)
+        depth = jnp.abs(adhesion_limit(memory.h_a, law.adhesion_force, law.limit_slope))
+        v_well = jnp.sqrt(depth * law.separation / law.mass)
+        inward = jnp.maximum(v, 0.0)
+        speeds = inward + v_well
+        back = jnp.where(speeds > 0, inward / jnp.where(speeds > 0, speeds, 1.0), 0.0)
+        turned = memory.h_u > 0
+        return s + law.separation * (1.0 - jnp.where(turned, 2.0 * back, 0.0))
 
     def jump(self, phase, index, s, v, memory: ContactHistory, args: ImpactArgs):
         law = args.law

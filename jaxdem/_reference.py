@@ -13,7 +13,10 @@ once. Only the time stepping differs:
 - **Events.** The solve of a phase ends where a guard crosses zero from above: one
   `diffrax.Event` whose real-valued condition is $\min_j g_j(s, \dot s)$ (so the *earliest*
   crossing wins; `direction=False`, a down-crossing, as Gear's `g >= 0 > g_new`), located on
-  the dense interpolant by `optimistix.Newton`. The crossing guard is the argmin there;
+  the dense interpolant by `optimistix.Newton`. A sign test at step ends cannot see a guard
+  that dips below zero and comes back within one step (Gear looks for the guard's minimum
+  along each step; this solver does not), so the guards are the system's `event_guards` where
+  it has them: the same zeros, but negative after the crossing. The crossing guard is the argmin there;
   `system.jump` gives the next phase, history and state; the chain of phases is a
   `lax.while_loop`, so the history ($h_U$, $h_A$) is updated exactly at the turning points and
   the whole solve is `jit`-, `vmap`- and forward-mode differentiable.
@@ -32,8 +35,8 @@ once. Only the time stepping differs:
   cut-off, a Runge–Kutta step straddling the exit saw a step of $F_{h0}/4$ in its last stages,
   and on one impact the sensitivity was off by 2.5e-3 though the value was right. The
   continued attraction would pull a slow particle back across the edge within one step, which
-  a guard $s + |a_{F0}|$ checked at step ends would miss; the exit guard
-  (`jaxdem.ImpactSystem.leaving_range`) is written to stay negative after the crossing.
+  a guard $s + |a_{F0}|$ checked at step ends would miss; the reference's exit guard
+  (`jaxdem.ImpactSystem.leaving_range`) stays negative after the crossing.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
@@ -165,6 +168,7 @@ def diffrax_solve(
     n_events = system.n_guards + (stop_guard is not None)
 
     sg = lax.stop_gradient
+    event_guards = getattr(system, "event_guards", system.guards)
 
     def vector_field(t, y, ctx):
         phase, memory, args_ = ctx
@@ -176,7 +180,9 @@ def diffrax_solve(
 
     def guards_of(ctx, y):
         phase, memory, args_ = ctx
-        g = system.guards(phase, y[0], y[1], memory, args_)
+        # One-sided where the system offers them (a guard that dips below zero and comes back
+        # within one step is invisible to sign tests at step ends).
+        g = event_guards(phase, y[0], y[1], memory, args_)
         if stop_guard is not None:
             g = jnp.concatenate([g, stop_guard(phase, y[0], y[1], memory, args_)[None]])
         return g

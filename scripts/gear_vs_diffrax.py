@@ -168,7 +168,8 @@ def derivatives(smoke: bool = False, models=("elastic", "elastic-plastic")) -> d
         print(
             f"{model:16s} de/dalpha_d, {int(detached.sum())} detached impacts: max rel diff "
             f"{err[detached].max():.1e} (where kappa_e < 100: {err[well].max():.1e}), "
-            f"median {np.median(err[detached]):.1e}  [gear {tg:.0f} s, diffrax {tr:.0f} s]"
+            f"median {np.median(err[detached]):.1e}, max diff / kappa_e "
+            f"{np.max(err[detached] / kappa[detached]):.1e}  [gear {tg:.0f} s, diffrax {tr:.0f} s]"
         )
     return out
 
