@@ -295,8 +295,13 @@ def gear_solve(
                 g_min = along(theta_min)[j]
                 dipped = dips & (g_min < 0)
                 cross_j = crossing[j] | dipped
-                top = jnp.where(dipped, theta_min, one)
-                g_top = jnp.where(dipped, g_min, g_new[j])
+                # Where the guard has a minimum inside the step below zero, the first crossing
+                # lies before it, where the guard falls monotonically: Newton is confined there
+                # (started past the minimum it would run to the wrong side, or to the return
+                # crossing of a guard that comes back).
+                before_min = (slope0 < 0) & (slope1 > 0) & (g_min < 0)
+                top = jnp.where(before_min, theta_min, one)
+                g_top = jnp.where(before_min, g_min, g_new[j])
                 denom = jnp.where(cross_j, g[j] - g_top, 1.0)
 
                 def newton(_, theta, j=j, cross_j=cross_j, top=top):

@@ -343,13 +343,16 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
         sol = reference_solve(system, h0, v, RANGE, memory0, args, config)
     memory: ContactHistory = sol.memory
     h_end = sol.x + memory.h_a
-    detached = sol.status == DETACHED
-    stuck = sol.status == STUCK
+    # Leaving the range means moving apart (hdot < 0); an exit landed otherwise would be a
+    # numerical failure, reported as undecided rather than as a negative restitution.
+    status = jnp.where((sol.status == DETACHED) & ~(sol.v < 0), UNDECIDED, sol.status)
+    detached = status == DETACHED
+    stuck = status == STUCK
     nan = jnp.full_like(v, jnp.nan)
     e = jnp.where(detached, -sol.v / v, jnp.where(stuck, jnp.zeros_like(v), nan))
     u_end = potential_energy(h_end, memory, law)
     out = dict(
-        status=sol.status.astype(v.dtype),
+        status=status.astype(v.dtype),
         restitution=e,
         max_overlap=jnp.maximum(memory.h_u, h_end) * scales.length,
         detachment_overlap=memory.h_a * scales.length,

@@ -121,6 +121,11 @@ def test_undamped_elastic_adhesive_impact_always_detaches_with_e_1(adhesive_unda
     # is below 1e5 the default step count holds e = 1 to 1e-5; everywhere, 800 steps do.
     p = jaxdem.limestone(alpha_d=0.0, r_eff=r)
     amplification = (np.asarray(jaxdem.contact_velocity(p, v0)) / v0) ** 2
+    # Everywhere: e > 0 (a detached particle moves apart) and |e - 1| within the amplified
+    # energy error (measured: 7.4e-12 of the amplification at 400 steps).
+    e = np.asarray(out.restitution)
+    assert np.all(e > 0)
+    assert np.all(np.abs(e - 1) <= 2e-11 * amplification), np.abs(e - 1) / amplification
     ok = amplification < 1e5
     assert ok.sum() >= 15
     np.testing.assert_allclose(np.asarray(out.restitution)[ok], 1.0, atol=1e-5)
