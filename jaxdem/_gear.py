@@ -282,7 +282,6 @@ def gear_solve(
                 one = jnp.ones_like(g[j])
                 _, slope0 = along_j(0.0 * one, j)
                 _, slope1 = along_j(one, j)
-                dips = (g[j] >= 0) & (g_new[j] >= 0) & (slope0 < 0) & (slope1 > 0)
 
                 def bisect(_, bracket, j=j):
                     lo, hi = bracket
@@ -293,13 +292,12 @@ def gear_solve(
                 lo, hi = lax.fori_loop(0, 12, bisect, (0.0 * one, one))
                 theta_min = 0.5 * (lo + hi)
                 g_min = along(theta_min)[j]
-                dipped = dips & (g_min < 0)
-                cross_j = crossing[j] | dipped
-                # Where the guard has a minimum inside the step below zero, the first crossing
-                # lies before it, where the guard falls monotonically: Newton is confined there
-                # (started past the minimum it would run to the wrong side, or to the return
-                # crossing of a guard that comes back).
+                # A guard with a minimum below zero inside the step crossed before it, where it
+                # falls monotonically, whether it ends the step below zero or came back (a dip):
+                # Newton is confined there (started past the minimum it would run to the wrong
+                # side, or to the return crossing).
                 before_min = (slope0 < 0) & (slope1 > 0) & (g_min < 0)
+                cross_j = (g[j] >= 0) & ((g_new[j] < 0) | before_min)
                 top = jnp.where(before_min, theta_min, one)
                 g_top = jnp.where(before_min, g_min, g_new[j])
                 denom = jnp.where(cross_j, g[j] - g_top, 1.0)

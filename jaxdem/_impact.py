@@ -76,8 +76,7 @@ class ImpactSystem:
 
     - `acceleration`: $-F/m$ in the current phase (eq. 2);
     - `guards`: functions that cross zero from above where the phase ends — contact onset
-      $s = 0$, leaving the range $s = a_{F0}$, the turning point
-      $\dot h = 0$, yield $h = h_Y$,
+      $s = 0$, leaving the range $s = a_{F0}$, the turning point $\dot h = 0$, yield $h = h_Y$,
       reloading past $h_U$, entering the detachment range $s = 0$;
     - `event_guards`: the same, one-sided at the range exit (`leaving_range`), for the diffrax
       reference, which tests signs at step ends only;
@@ -144,10 +143,8 @@ class ImpactSystem:
         `guards` keeps the plain $s + |a_{F0}|$ for Gear, which finds such dips itself.
         """
         law = args.law
-        depth = jnp.abs(adhesion_limit(memory.h_a, law.adhesion_force, law.limit_slope))
-        v_well = jnp.sqrt(depth * law.separation / law.mass)
         inward = jnp.maximum(v, 0.0)
-        speeds = inward + v_well
+        speeds = inward + self.well_speed(memory, args)
         back = jnp.where(speeds > 0, inward / jnp.where(speeds > 0, speeds, 1.0), 0.0)
         turned = memory.h_u > 0
         return s + law.separation * (1.0 - jnp.where(turned, 2.0 * back, 0.0))
@@ -206,12 +203,17 @@ class ImpactSystem:
         stuck = self.escape_energy(phase, s, v, memory, args) < 0
         return jnp.where(phase == APART, DETACHED, jnp.where(stuck, STUCK, 0)).astype(jnp.int32)
 
-    def step_size(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+    def well_speed(self, memory: ContactHistory, args: ImpactArgs):
+        r"""$v_{well} = \sqrt{|F_A|\,|a_{F0}|/m^{eff}}$, the speed scale of the attraction range
+        (internal units; 0 without adhesion, with a finite gradient there)."""
         law = args.law
         depth = jnp.abs(adhesion_limit(memory.h_a, law.adhesion_force, law.limit_slope))
         well = depth * law.separation / law.mass
-        v_well = jnp.where(well > 0, jnp.sqrt(jnp.where(well > 0, well, 1.0)), 0.0)
-        speed = jnp.maximum(jnp.maximum(jnp.abs(v), v_well), 1e-30)
+        return jnp.where(well > 0, jnp.sqrt(jnp.where(well > 0, well, 1.0)), 0.0)
+
+    def step_size(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        law = args.law
+        speed = jnp.maximum(jnp.maximum(jnp.abs(v), self.well_speed(memory, args)), 1e-30)
         dt_range = law.separation / speed / self.steps_per_contact
         return jnp.where(phase == RANGE, dt_range, args.dt_contact)
 

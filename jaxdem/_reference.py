@@ -16,8 +16,8 @@ once. Only the time stepping differs:
   the dense interpolant by `optimistix.Newton`. A sign test at step ends cannot see a guard
   that dips below zero and comes back within one step (Gear looks for the guard's minimum
   along each step; this solver does not), so the guards are the system's `event_guards` where
-  it has them: the same zeros, but negative after the crossing. The crossing guard is the argmin there;
-  `system.jump` gives the next phase, history and state; the chain of phases is a
+  it has them: the same zeros, but negative after the crossing. The crossing guard is the
+  argmin there; `system.jump` gives the next phase, history and state; the chain of phases is a
   `lax.while_loop`, so the history ($h_U$, $h_A$) is updated exactly at the turning points and
   the whole solve is `jit`-, `vmap`- and forward-mode differentiable.
 - **Derivatives.** Differentiating through diffrax's event location on its dense interpolant
