@@ -74,6 +74,10 @@ class HybridSystem(Protocol):
     def integrands(self, phase, x, v, memory, args) -> Array: ...  # shape (n_integrands,)
     def observe(self, phase, x, v, memory, args) -> Array: ...
 
+    # Optional: a function that falls through zero where `status` becomes non-zero within a
+    # phase (no event). Gear then ends the solve exactly there (`_land_on_stop`).
+    # def stop_guard(self, phase, x, v, memory, args) -> Array: ...
+
 
 @dataclasses.dataclass(frozen=True)
 class GearOptions:
@@ -402,6 +406,25 @@ def gear_solve(
     status = jnp.where(k.status == RUNNING, MAX_STEPS_REACHED, k.status)
     x_end, v_end = k.r[0], k.r[1] / k.dt
     t_end = k.t_phase + k.tau
+    stop_guard = getattr(system, "stop_guard", None)
+    if stop_guard is not None and options.locate_events:
+        # The status changed inside the last step (not at an event, which restarts with tau = 0):
+        # end the solve where the stop guard crossed zero on that step's polynomial.
+        inside = (status != MAX_STEPS_REACHED) & (k.tau > 0)
+        x_end, v_end, back, dq = _land_on_stop(system, stop_guard, k, args, inside)
+        t_end = t_end - back
+        k = k._replace(q=k.q - dq)
+        if options.record:
+            obs = system.observe(k.phase, x_end, v_end, k.memory, args)
+            ts, xs, vs, os_ = k.buffers
+            k = k._replace(
+                buffers=(
+                    ts.at[k.n].set(t_end),
+                    xs.at[k.n].set(x_end),
+                    vs.at[k.n].set(v_end),
+                    os_.at[k.n].set(obs),
+                )
+            )
     if options.record:
         idx = jnp.arange(options.max_steps + 1)
         valid = idx <= k.n
@@ -417,3 +440,34 @@ def gear_solve(
         empty = jnp.zeros((0,), dtype)
         traj = (empty, empty, empty, empty)
     return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, k.q, *traj)
+
+
+def _land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
+    r"""Where on the last step the stop guard fell through zero: the fraction $\theta \in [-1, 0]$
+    back from the step's end on its corrected Taylor polynomial, by 40 bisection steps on the
+    sign (to $10^{-12}$ of the step; the first point where the guard is negative). A stop ends
+    a classification (stuck), whose outcome has no derivative to carry, so $\theta$ is not
+    differentiated. Returns the state there, the time $-\theta\,\Delta t$ and the integrals
+    $\int_\theta^0$ to take back (3-point Gauss–Legendre). Lanes with `inside` False keep the
+    step's end."""
+    phase, memory, r, dt = k.phase, k.memory, k.r, k.dt
+
+    def g(theta):
+        return stop_guard(phase, *_taylor(r, theta, dt), memory, args)
+
+    def bisect(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        above = g(mid) >= 0
+        return jnp.where(above, mid, lo), jnp.where(above, hi, mid)
+
+    one = jnp.ones_like(dt)
+    lo, hi = lax.fori_loop(0, 40, bisect, (-one, 0.0 * one))
+    theta = jnp.where(inside & (g(0.0 * one) < 0), lax.stop_gradient(hi), 0.0 * one)
+    x, v = _taylor(r, theta, dt)
+    span = -theta
+    integral = sum(
+        w * system.integrands(phase, *_taylor(r, theta + span * s, dt), memory, args)
+        for w, s in zip(_GL_WEIGHTS, _GL_NODES, strict=True)
+    )
+    return x, v, span * dt, span * dt * integral

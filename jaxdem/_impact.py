@@ -27,6 +27,7 @@ from ._contact import (
     APART,
     LOADING,
     RANGE,
+    SMALL_STRAIN_LIMIT,
     UNLOADING,
     YIELDING,
     ContactHistory,
@@ -35,8 +36,11 @@ from ._contact import (
     adhesion_limit,
     contact_law,
     detachment_overlap,
+    loading_escape_bound,
+    loading_potential,
     phase_forces,
     potential_energy,
+    reachable_overlap,
     scaled_law,
 )
 from ._gear import MAX_STEPS_REACHED, GearOptions, gear_solve
@@ -56,6 +60,15 @@ GRADING_FRACTION = 0.1
 
 #: Default Gear steps per Hertz contact time (and per crossing of the attraction range).
 DEFAULT_STEPS_PER_CONTACT = 400
+
+
+def curve_potential(phase, h, memory: ContactHistory, law: ContactLaw, model: ContactModel):
+    r"""The potential (from the range edge) of the curve the particle is on: the first-loading
+    curve in the loading phases (`jaxdem.contact.loading_potential`), the current elastic
+    branch otherwise (`jaxdem.contact.potential_energy`). Along the path the conservative work
+    is then $U$ plus the hysteresis loss of the loops closed so far (`energy_plastic`)."""
+    loading = (phase == LOADING) | (phase == YIELDING)
+    return jnp.where(loading, loading_potential(h, law, model), potential_energy(h, memory, law))
 
 
 class ImpactArgs(NamedTuple):
@@ -182,22 +195,42 @@ class ImpactSystem:
         return new_phase.astype(jnp.int32), new_s, new_v, new_memory
 
     def escape_energy(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
-        r"""The stuck criterion (MODEL.md §3) as a function that falls through zero, internal
-        units: the mechanical energy on the current elastic branch
-        (`jaxdem.contact.potential_energy`),
+        r"""The stuck criterion (docs/model.md §3) as a function that falls through zero,
+        internal units: an upper bound on the mechanical energy the particle can have when it
+        reaches the range exit. Negative means stuck for good.
 
-        $$E = \tfrac12 m^{eff}\dot h^2 + U(h),$$
+        - Elastic model, every phase: the mechanical energy $E = \tfrac12 m^{eff}\dot h^2 + U(h)$
+          (`jaxdem.contact.potential_energy`). The law is conservative along one curve and
+          damping only removes energy.
+        - Elastic-plastic model, after the first turning point (unloading/reloading and the
+          attraction range): $E$ on the current elastic branch. Damping only lowers $E$, and
+          reloading past $h_U$ would need $E \ge U(h_U) = E_{turn}$, which damping has
+          already taken away (at $\alpha_d = 0$ it can only touch $h_U$ again).
+        - Elastic-plastic model, loading or yielding: `jaxdem.contact.loading_escape_bound`, a
+          bound on the energy at every turning point the particle can still reach. It decides
+          the soft, strongly damped contacts that creep towards equilibrium without ever
+          turning.
+        - Approaching in the range: $+1$. Nothing is lost there, and far below the well speed
+          $E = \tfrac12 m^{eff}v_0^2$ is a tiny difference of large terms that round-off would
+          push below zero.
 
-        in the phases where it decides (unloading/reloading and the attraction range, after the
-        first turning point, so that $h_{max}$ and $h_A$ are those of the impact), and $+1$
-        elsewhere. $E < 0$ there means stuck for good: damping only removes energy and
-        reloading past $h_U$ only deepens the well. `status` tests its sign; the diffrax
-        reference (`jaxdem._reference`) locates its zero crossing as an event.
+        `status` tests its sign; the diffrax reference (`jaxdem._reference`) locates its zero
+        crossing as an event.
         """
         law = args.law
-        energy = 0.5 * law.mass * v**2 + potential_energy(s + memory.h_a, memory, law)
-        after_turn = ((phase == UNLOADING) | (phase == RANGE)) & (memory.h_u > 0)
-        return jnp.where(after_turn, energy, jnp.ones_like(energy))
+        h = s + memory.h_a
+        energy = 0.5 * law.mass * v**2 + potential_energy(h, memory, law)
+        approach = (phase == RANGE) & (memory.h_u == 0)
+        if not self.model.plastic:
+            return jnp.where(approach, jnp.ones_like(energy), energy)
+        loading = (phase == LOADING) | (phase == YIELDING)
+        bound = loading_escape_bound(h, v, law, self.model)
+        return jnp.where(loading, bound, jnp.where(approach, jnp.ones_like(energy), energy))
+
+    def stop_guard(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        """Gear ends the solve where this falls through zero inside a step: the stuck
+        criterion, so that the state reported for a stuck impact is where it became stuck."""
+        return self.escape_energy(phase, s, v, memory, args)
 
     def status(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
         stuck = self.escape_energy(phase, s, v, memory, args) < 0
@@ -256,13 +289,22 @@ class Outcome(NamedTuple):
     - `status`: `DETACHED` (1), `STUCK` (2) or `UNDECIDED` (-1, `max_steps` ran out).
     - `stuck`: bool, `status == STUCK`.
     - `restitution` $e = -\dot h_{out}/v_0$ if detached, 0 if stuck, NaN if undecided.
-    - `max_overlap` $h_{max}$ (m); `detachment_overlap` $h_A$ (m); `yielded` (bool).
+    - `max_overlap` $h_{max}$ (m): the largest overlap; for an impact found stuck before its
+      turning point, the largest it can still reach (`jaxdem.contact.reachable_overlap`).
+    - `detachment_overlap` $h_A$ (m); `yielded` (bool).
     - `contact_time` (s): total time with the surfaces touching ($h > h_A$).
     - `energy_damping` (J): $\int F_{diss}\dot h\,dt$, the work of Tsuji damping.
     - `energy_plastic` (J): the work lost around the hysteresis loop of the conservative force
       (plasticity and the history-dependent adhesion), $\int F_{cons}\dot h\,dt - U_{end}$.
     - `energy_final` (J): $\tfrac12 m\dot h^2 + U(h)$ at the end; the balance is
       $\tfrac12 m v_0^2 = $ `energy_final + energy_damping + energy_plastic`.
+    - `escape_energy` (J): the energy with which the particle reaches the range exit,
+      $\tfrac12 m^{eff}(e v_0)^2$, if detached; if stuck, the negative bound of the stuck
+      criterion (`ImpactSystem.escape_energy`) at the moment it decided. Stuck exactly when
+      it is negative.
+    - `valid` (bool): the impact stayed inside the small-strain assumptions of Hertz' and
+      Tomas' laws, $h_{max} \le$ `SMALL_STRAIN_LIMIT` $R^{eff}$ (docs/model.md §3). The
+      result is returned either way; outside, it is marked.
     - `n_steps`: Gear steps taken. `trajectory`: a `Trajectory` if asked for, else None.
     """
 
@@ -277,6 +319,8 @@ class Outcome(NamedTuple):
     energy_plastic: Array
     energy_final: Array
     n_steps: Array
+    escape_energy: Array
+    valid: Array
     trajectory: Trajectory | None = None
 
     @property
@@ -297,6 +341,8 @@ OUTCOME_FIELDS = (
     "contact_time",
     "energy_damping",
     "energy_plastic",
+    "escape_energy",
+    "valid",
 )
 
 
@@ -352,11 +398,19 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     stuck = status == STUCK
     nan = jnp.full_like(v, jnp.nan)
     e = jnp.where(detached, -sol.v / v, jnp.where(stuck, jnp.zeros_like(v), nan))
-    u_end = potential_energy(h_end, memory, law)
+    u_end = curve_potential(sol.phase, h_end, memory, law, config.model)
+    escape = system.escape_energy(sol.phase, sol.x, sol.v, memory, args)
+    escape = jnp.where(detached, 0.5 * law.mass * sol.v**2, escape)
+    # Stuck before its turning point, the impact has not reached its largest overlap yet: report
+    # the energy bound on it (docs/model.md §3).
+    loading = (sol.phase == LOADING) | (sol.phase == YIELDING)
+    reachable = reachable_overlap(h_end, sol.v, law, config.model)
+    h_max = jnp.where(stuck & loading, reachable, jnp.maximum(memory.h_u, h_end))
+    max_overlap = h_max * scales.length
     out = dict(
         status=status.astype(v.dtype),
         restitution=e,
-        max_overlap=jnp.maximum(memory.h_u, h_end) * scales.length,
+        max_overlap=max_overlap,
         detachment_overlap=memory.h_a * scales.length,
         yielded=memory.yielded.astype(v.dtype),
         contact_time=sol.integrals[2] * scales.time,
@@ -364,6 +418,8 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
         energy_plastic=(sol.integrals[1] - u_end) * scales.energy,
         energy_final=(0.5 * sol.v**2 + u_end) * scales.energy,
         n_steps=sol.n_steps.astype(v.dtype),
+        escape_energy=escape * scales.energy,
+        valid=(max_overlap <= SMALL_STRAIN_LIMIT * params.r_eff).astype(v.dtype),
     )
     if config.trajectory:
         out["t"] = sol.ts * scales.time
@@ -509,5 +565,7 @@ def outcome_from_arrays(out: dict[str, Array]) -> Outcome:
         energy_plastic=out["energy_plastic"],
         energy_final=out["energy_final"],
         n_steps=jax.lax.stop_gradient(out["n_steps"]).astype(jnp.int32),
+        escape_energy=out["escape_energy"],
+        valid=jax.lax.stop_gradient(out["valid"]) > 0.5,
         trajectory=traj,
     )

@@ -264,6 +264,13 @@ def _phases(tr: dict[str, np.ndarray], h_a: float) -> np.ndarray:
 PHASE_LABELS = ("jump-in (eq. 8)", "loading", "unloading (eq. 9)", "detachment (eq. 10)")
 
 
+def _until_second_turn(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A path cut at its second turning point (the second maximum of h), or kept whole."""
+    turns = np.flatnonzero((tr["hdot"][:-1] > 0) & (tr["hdot"][1:] <= 0))
+    end = turns[1] + 1 if len(turns) > 1 else len(tr["h"])
+    return {k: v[:end] for k, v in tr.items()}
+
+
 class Batch:
     """Every single impact of a run, simulated in one vmapped call per model (one compilation
     each): the cases of Figs. 2–4, of the restitution table and of the Gear-against-diffrax
@@ -379,11 +386,25 @@ def _impacts_section(
     def index(r_, v_, a_):
         return batch.index("small" if r_ == R_SMALL else "paper", r_, v_, a_)
 
-    # ---- Fig. 2: the phases of one detaching and one sticking impact (alpha_d = 0.2).
+    # ---- Fig. 2: the phases of one detaching and one sticking impact (alpha_d = 0.2). The
+    # sticking one is decided early (docs/model.md §3), so its row shows the path continued
+    # past the decision (`ringing`, as for Figs. 3-4) up to its second turning point.
     i_fast, i_slow = index(R_PAPER, V_FAST, 0.2), index(R_PAPER, V_SLOW, 0.2)
+    ring_cases = [index(R_PAPER, v, aa) for v in (V_SLOW, V_FAST) for aa in PAPER_ALPHAS]
+    rings = ringing(
+        _subset(params, v0, ring_cases),
+        v0[ring_cases],
+        model=main_model,
+        max_steps=settings.ring_steps,
+        steps_per_contact=RING_STEPS_PER_CONTACT,
+    )
+    ring = dict(zip(ring_cases, rings, strict=True))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
     for row, i in enumerate((i_fast, i_slow)):
         tr = _trajectory(ep, i)
+        decided = float(tr["t"][-1])
+        if row == 1:
+            tr = _until_second_turn(ring[i])
         ph = _phases(tr, h_a[i])
         for k, label in enumerate(PHASE_LABELS):
             sel = ph == k
@@ -405,7 +426,11 @@ def _impacts_section(
         axes[row, 0].set_ylabel("normal force F (nN)")
         axes[row, 1].set_xlabel("time t (ns)")
         axes[row, 1].set_ylabel("overlap h (nm)")
-        axes[row, 1].set_title("until jaxdem.impact decides (MODEL.md §3)")
+        if row == 0:
+            axes[row, 1].set_title("until jaxdem.impact decides (docs/model.md §3)")
+        else:
+            axes[row, 1].axvline(decided * 1e9, ls="--", color="k", lw=0.8, label="decided: stuck")
+            axes[row, 1].set_title("continued past the decision (dashed)")
         for ax in axes[row]:
             ax.axhline(0, color="0.6", lw=0.6)
             ax.legend(fontsize=7, markerscale=6)
@@ -415,15 +440,6 @@ def _impacts_section(
     fig2 = _save(fig, out, "fig2_phases.png")
 
     # ---- Figs. 3 and 4: ringing continued past sticking (elastic-plastic).
-    ring_cases = [index(R_PAPER, v, aa) for v in (V_SLOW, V_FAST) for aa in PAPER_ALPHAS]
-    rings = ringing(
-        _subset(params, v0, ring_cases),
-        v0[ring_cases],
-        model=main_model,
-        max_steps=settings.ring_steps,
-        steps_per_contact=RING_STEPS_PER_CONTACT,
-    )
-    ring = dict(zip(ring_cases, rings, strict=True))
     h_eq = derived["h_eq"]
     tr3 = ring[i_slow]
     # Amplitude about h_eq: at the first turning point, and over the last tenth of the path.

@@ -102,8 +102,11 @@ assert bool(slow.stuck)""",
         """## Where the energy goes
 
 $\\tfrac12 m^{eff} v_0^2$ = final mechanical energy + work of Tsuji damping + the work lost
-around the hysteresis loop (plasticity and history-dependent adhesion). For the stuck impact
-the final energy is negative: it is the depth below the escape threshold.""",
+around the hysteresis loop (plasticity and history-dependent adhesion). The stuck impact ends
+where the stuck criterion decides: damping has taken all of $\tfrac12 m^{eff} v_0^2$, so its
+final energy is just below zero, the escape threshold. Far below the well speed these are tiny
+differences of the well's energy, $\tfrac12 m^{eff} v_c^2$ at contact, which sets the
+tolerance of the balance.""",
     ),
     (
         "code",
@@ -114,8 +117,9 @@ for i, (label, v0) in enumerate((("2 m/min", V_FAST), ("2 mm/min", V_SLOW))):
     o = one(both, i)
     parts = np.array([float(o.energy_final), float(o.energy_damping), float(o.energy_plastic)])
     kinetic = 0.5 * m * v0**2
+    at_contact = 0.5 * m * float(jaxdem.contact_velocity(params, v0)) ** 2
     print(f"{label}: 1/2 m v0^2 = {kinetic:.4e} J, parts {parts} J, sum {parts.sum():.4e} J")
-    assert np.isclose(parts.sum(), kinetic, rtol=1e-6, atol=1e-6 * abs(parts).max())
+    assert abs(parts.sum() - kinetic) <= 1e-6 * (at_contact + abs(parts).sum())
     ax.bar(np.arange(3) + 0.4 * i, parts * 1e18, width=0.4, label=label)
 ax.set_xticks(np.arange(3) + 0.2, names)
 ax.axhline(0, color="0.5", lw=0.6)

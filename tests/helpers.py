@@ -82,3 +82,15 @@ def np_h_a(h_u, c):
         f = c["f_h0"] - c["c"] * mid + c["K"] * (h_u - mid) ** 1.5 - target
         lo, hi = (mid, hi) if f > 0 else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def np_turning_energy(h_u, c):
+    """G(h_U): the energy of a particle at rest at the turning point h_U on the branch the turn
+    creates, from that branch's range edge. The integral of eq. 10 over the detachment range is
+    F_h0 |a|/2 - 3 c h_A |a|/8; along the unloading curve (eq. 9) F_A z^2 + 2/5 K z^5, with
+    z^2 = h_U - h_A and F_A = F_h0 - c h_A."""
+    h_a = np_h_a(h_u, c)
+    a = abs(c["a"])
+    z2 = h_u - h_a
+    f_a = c["f_h0"] - c["c"] * h_a
+    return c["f_h0"] * a / 2 - 3 * c["c"] * h_a * a / 8 + f_a * z2 + 0.4 * c["K"] * z2**2.5

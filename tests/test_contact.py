@@ -6,7 +6,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import np_detachment, np_h_a, np_jump_in, np_loading_force, si_constants
+from helpers import (
+    np_detachment,
+    np_h_a,
+    np_jump_in,
+    np_loading_force,
+    np_turning_energy,
+    si_constants,
+)
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import jaxdem
 from jaxdem import contact
@@ -252,3 +261,59 @@ def test_normal_force_history_and_damping_sign():
     assert float(f_in) > float(f_static)  # approaching: damping adds to the repulsion
     expected = 0.3 * math.sqrt(float(law.mass * law.stiffness)) * float(h) ** 0.25
     assert float(f_in - f_static) == pytest.approx(expected, rel=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# The stuck criterion before the turning point (docs/model.md §3), against an independent
+# integration of the loading curve.
+
+_BOUND = jax.jit(contact.loading_escape_bound, static_argnums=3)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    log_r=st.floats(-8.0, -5.0),
+    log_pf=st.floats(7.0, 9.5),
+    alpha=st.sampled_from([0.0, 0.2, 0.5, 1.0]),
+    start=st.floats(0.0, 30.0),
+    log_speed=st.floats(-3.0, 1.0),
+)
+def test_loading_escape_bound_holds_along_the_path(log_r, log_pf, alpha, start, log_speed):
+    """From any loading state (h, hdot > 0), the energy G(x) of a turn at any overlap x the
+    particle passes on its way to its turning point never exceeds `loading_escape_bound(h,
+    hdot)`: scipy integrates m h'' = -(F_load + Tsuji) (the numpy law of helpers.py) to the turn,
+    and G is evaluated along the whole path with the numpy h_A. So a negative bound means stuck."""
+    from scipy.integrate import solve_ivp
+
+    p = jaxdem.limestone(r_eff=10**log_r, yield_strength=10**log_pf, alpha_d=alpha)
+    c = si_constants(p)
+    law = jaxdem.contact_law(p)
+    m, k, h_y = c["m"], c["K"], c["h_y"]
+    h0 = start * h_y
+    well = abs(c["f_h0"]) * abs(c["a"])  # energy scale of the well (J)
+    v0 = 10**log_speed * math.sqrt(well / m)
+    damping = alpha * math.sqrt(m * k)
+
+    def rhs(t, y):
+        h, v = y
+        f = np_loading_force(h, c) + damping * max(h, 0.0) ** 0.25 * v
+        return [v, -f / m]
+
+    turn = lambda t, y: y[1]  # noqa: E731
+    turn.terminal, turn.direction = True, -1
+    t_scale = (m / k) ** 0.4 * v0**-0.2
+    sol = solve_ivp(
+        rhs,
+        (0, 200 * t_scale),
+        [h0, v0],
+        events=turn,
+        rtol=1e-10,
+        atol=1e-30,
+        dense_output=True,
+        method="LSODA",
+    )
+    ts = np.linspace(0, sol.t[-1], 400)
+    path = np.maximum(sol.sol(ts)[0], h0)
+    g_max = max(np_turning_energy(x, c) for x in path)
+    bound = float(_BOUND(jnp.asarray(h0), jnp.asarray(v0), law, EP))
+    assert g_max <= bound + 1e-7 * (well + 0.5 * m * v0**2), (g_max, bound)

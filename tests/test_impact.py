@@ -158,8 +158,11 @@ def test_energy_bookkeeping_closes(limestone_runs):
     ke_lost = ke0 * (1 - np.asarray(out.restitution) ** 2)
     np.testing.assert_allclose((w_d + w_p)[detached], ke_lost[detached], rtol=1e-6)
     # Every case, stuck included: 1/2 m v0^2 = W_d + W_p + (mechanical energy left), to 1e-6 of
-    # the energy exchanged (at 2 mm/min the well's energy exceeds 1/2 m v0^2 a million times).
-    exchanged = np.abs(w_d) + np.abs(w_p) + np.abs(final)
+    # the energy exchanged (at 2 mm/min the well's energy exceeds 1/2 m v0^2 a million times;
+    # it passes through the kinetic energy at contact, 1/2 m v_c^2, even where the particle is
+    # found stuck before it turns and little is left in `final`).
+    ke_contact = 0.5 * m * np.asarray(jaxdem.contact_velocity(p, v0)) ** 2
+    exchanged = np.abs(w_d) + np.abs(w_p) + np.abs(final) + ke_contact
     np.testing.assert_array_less(np.abs(ke0 - (w_d + w_p + final)), 1e-6 * exchanged)
     assert np.all(np.asarray(out.energy_damping) > 0)
 
