@@ -19,6 +19,8 @@ from ._calibrate import calibrate_damping as calibrate_damping
 from ._calibrate import critical_velocity_sensitivity as critical_velocity_sensitivity
 from ._calibrate import fit_restitution_curve as fit_restitution_curve
 from ._calibrate import sensitivities as sensitivities
+from ._chunks import batch_sharding as batch_sharding
+from ._chunks import shard_batch as shard_batch
 from ._contact import ContactHistory as ContactHistory
 from ._contact import ContactLaw as ContactLaw
 from ._contact import ContactModel as ContactModel
@@ -55,13 +57,11 @@ from ._sweep import R_REF as R_REF
 from ._sweep import VCS_STATUS_NAMES as VCS_STATUS_NAMES
 from ._sweep import CriticalVelocity as CriticalVelocity
 from ._sweep import SweepTable as SweepTable
-from ._sweep import batch_sharding as batch_sharding
 from ._sweep import critical_sticking_velocity as critical_sticking_velocity
 from ._sweep import grid as grid
 from ._sweep import lockstep_bisection as lockstep_bisection
 from ._sweep import parse_range as parse_range
 from ._sweep import scale_adhesion as scale_adhesion
-from ._sweep import shard_batch as shard_batch
 from ._sweep import sticking_velocity_estimate as sticking_velocity_estimate
 from ._sweep import sweep as sweep
 

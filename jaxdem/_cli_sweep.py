@@ -9,6 +9,7 @@ Bad input: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from ._cli import (
@@ -20,6 +21,7 @@ from ._cli import (
     params_dict,
     params_from_args,
     print_json,
+    warn_invalid,
 )
 from ._params import PARAM_NAMES, UNITS
 
@@ -79,6 +81,17 @@ def _axes(args: argparse.Namespace, names: tuple[str, ...]) -> dict[str, Any]:
     return axes
 
 
+def checkpoint_folder(out: str) -> str:
+    """Where a run writing `out` keeps its finished chunks until it is done: `out.partial/`."""
+    return out + ".partial"
+
+
+def _remove_checkpoint(folder: str) -> None:
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 def _check_chunk(args: argparse.Namespace) -> None:
     if args.chunk_size is not None and args.chunk_size < 1:
         raise UserError(f"--chunk-size must be >= 1, got {args.chunk_size}")
@@ -108,7 +121,9 @@ def add_sweep(sub) -> None:
         action="append",
         default=[],
         metavar="FILE",
-        help="table file, .csv, .npz or .json (repeat for several formats)",
+        help="table file, .csv, .npz or .json (repeat for several formats); finished chunks "
+        "are kept in FILE.partial/ until the run ends, so rerunning an interrupted command "
+        "resumes it",
     )
     p.add_argument("--json", action="store_true", help="print a JSON summary, nothing else")
     p.set_defaults(run=_run_sweep)
@@ -117,6 +132,7 @@ def add_sweep(sub) -> None:
 def _run_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ._impact import DETACHED, STUCK, UNDECIDED
     from ._sweep import grid, sweep
 
     _check_chunk(args)
@@ -135,22 +151,30 @@ def _run_sweep(args: argparse.Namespace) -> int:
     base = params_from_args(args)
     params = base._replace(**cols)
     options = model_options(args)
+    checkpoint = checkpoint_folder(args.out[0])
     table = sweep(
         params,
         v0,
         adhesion_scaling=args.adhesion_scaling,
         chunk_size=args.chunk_size or 4096,
         progress=not args.no_progress,
+        checkpoint=checkpoint,
         **options,
     )
     for path in args.out:
         table.write(path)
+    _remove_checkpoint(checkpoint)
     status = table["status"]
+    invalid = ~table["valid"].astype(bool)
+    if np.any(invalid):
+        ratio = table["max_overlap"][invalid] / table["r_eff"][invalid]
+        warn_invalid(args.command, int(np.sum(invalid)), len(table), float(np.max(ratio)))
     summary = {
         "n_impacts": len(table),
-        "stuck": int(np.sum(status == 2)),
-        "detached": int(np.sum(status == 1)),
-        "undecided": int(np.sum(status == -1)),
+        "stuck": int(np.sum(status == STUCK)),
+        "detached": int(np.sum(status == DETACHED)),
+        "undecided": int(np.sum(status == UNDECIDED)),
+        "invalid": int(np.sum(invalid)),
         "files": list(args.out),
         "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
         "adhesion_scaling": args.adhesion_scaling,
@@ -161,7 +185,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
     else:
         print(
             f"{summary['n_impacts']} impacts ({options['model']}): {summary['stuck']} stuck, "
-            f"{summary['detached']} detached, {summary['undecided']} undecided"
+            f"{summary['detached']} detached, {summary['undecided']} undecided; "
+            f"{summary['invalid']} outside the small-strain range"
         )
         for path in args.out:
             print(f"  table  {path}")
@@ -196,12 +221,21 @@ def add_vcs(sub) -> None:
         help="velocities of the monotonicity scan before bisection",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="also write the result to FILE (.json: the --json object; .csv or .npz: one row "
+        "per point); finished chunks are kept in FILE.partial/ until the run ends, so "
+        "rerunning an interrupted command resumes it",
+    )
     p.set_defaults(run=_run_vcs)
 
 
 def _run_vcs(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ._contact import SMALL_STRAIN_LIMIT
     from ._sweep import VCS_STEPS_PER_CONTACT, critical_sticking_velocity, grid, vcs_status_name
 
     _check_chunk(args)
@@ -209,6 +243,9 @@ def _run_vcs(args: argparse.Namespace) -> int:
         raise UserError(f"--rtol must be in (0, 1), got {args.rtol}")
     if args.n_scan < 2:
         raise UserError(f"--n-scan must be >= 2, got {args.n_scan}")
+    if args.out is not None and not args.out.lower().endswith((".csv", ".npz", ".json")):
+        raise UserError(f"--out must end in .csv, .npz or .json, got {args.out!r}")
+    checkpoint = None if args.out is None else checkpoint_folder(args.out)
     axes = _axes(args, PARAM_NAMES)
     cols = grid(**axes) if axes else {}
     base = params_from_args(args)
@@ -223,6 +260,7 @@ def _run_vcs(args: argparse.Namespace) -> int:
         n_scan=args.n_scan,
         chunk_size=args.chunk_size,
         progress=not args.no_progress,
+        checkpoint=checkpoint,
         **options,
     )
 
@@ -245,6 +283,7 @@ def _run_vcs(args: argparse.Namespace) -> int:
         "v_cs_upper": column(res.upper),
         "estimate": column(res.estimate),
         "status": [vcs_status_name(s) for s in np.ravel(res.status)],
+        "valid": [bool(x) for x in np.ravel(res.valid)],
         "adhesion_force": column(np.broadcast_to(force, np.shape(res.v_cs))),
         "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
         "rtol": args.rtol,
@@ -256,6 +295,16 @@ def _run_vcs(args: argparse.Namespace) -> int:
             for name, value in params_dict(base).items()
         },
     }
+    if args.out is not None:
+        _write_vcs(args.out, result)
+        _remove_checkpoint(checkpoint)
+    invalid = ~np.ravel(res.valid)
+    if np.any(invalid):
+        sys.stderr.write(
+            f"jaxdem vcs: warning: at {int(np.sum(invalid))} of {n} points the impacts at v_cs "
+            "leave the small-strain range of the contact law (h_max/R_eff > "
+            f"{SMALL_STRAIN_LIMIT:g}); they are marked valid = false (docs/model.md §3)\n"
+        )
     if args.json:
         print_json(result)
         return 0
@@ -263,12 +312,67 @@ def _run_vcs(args: argparse.Namespace) -> int:
         f"critical sticking velocity, {options['model']} model, rtol {args.rtol:g} "
         f"(F_h0 {args.adhesion_scaling})"
     )
-    print(f"  {'R_eff (m)':>12} {'alpha_d':>8} {'v_cs (m/s)':>12} {'estimate':>12}  status")
+    print(
+        f"  {'R_eff (m)':>12} {'alpha_d':>8} {'v_cs (m/s)':>12} {'estimate':>12}  status"
+        "  small strain"
+    )
     for i in range(n):
         v = result["v_cs"][i]
         print(
             f"  {result['r_eff'][i]:12.4e} {result['alpha_d'][i]:8.3f} "
             f"{'-' if v is None else f'{v:12.5e}':>12} {result['estimate'][i]:12.5e}  "
-            f"{result['status'][i]}"
+            f"{result['status'][i]:<12}  {'yes' if result['valid'][i] else 'NO'}"
         )
     return 0
+
+
+#: The per-point fields of the `jaxdem vcs` result, the columns of its CSV/NPZ file.
+VCS_COLUMNS = (
+    "r_eff",
+    "alpha_d",
+    "adhesion_force",
+    "v_cs",
+    "v_cs_lower",
+    "v_cs_upper",
+    "estimate",
+    "status",
+    "valid",
+)
+
+
+def _write_vcs(path: str, result: dict[str, Any]) -> None:
+    """The `jaxdem vcs` result as JSON (the --json object), CSV or NPZ (one row per point)."""
+    import json
+
+    import numpy as np
+
+    lower = path.lower()
+    if lower.endswith(".json"):
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(result, f, indent=2, allow_nan=False)
+        return
+    columns = {}
+    for name in VCS_COLUMNS:
+        values = result[name]
+        if name in ("status",):
+            columns[name] = np.asarray(values)
+        elif name == "valid":
+            columns[name] = np.asarray(values, dtype=bool)
+        else:
+            columns[name] = np.asarray([np.nan if x is None else x for x in values], float)
+    if lower.endswith(".npz"):
+        np.savez(path, **columns)
+        return
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(",".join(VCS_COLUMNS) + "\n")
+        for i in range(len(columns["v_cs"])):
+            row = []
+            for name in VCS_COLUMNS:
+                x = columns[name][i]
+                if name == "status":
+                    row.append(str(x))
+                elif name == "valid":
+                    row.append("true" if x else "false")
+                else:
+                    row.append(repr(float(x)))
+            f.write(",".join(row) + "\n")

@@ -9,7 +9,7 @@ arrays with `vmap`; this module adds
   detachment (above), by a lockstep bisection in $\ln v_0$ over every lane at once;
 - `sticking_velocity_estimate`, the energy estimate of MODEL.md §5, and `scale_adhesion`, the
   option $F_{h0} \propto R^{eff}$;
-- sharding of the batch over all devices (`batch_sharding`, `shard_batch`): a 1-D
+- chunked, resumable runs sharded over all devices (`jaxdem._chunks`): a 1-D
   `jax.sharding.Mesh` over `jax.devices()` with the batch axis split across it, so the same call
   runs on one CPU, several GPUs, or several hosts after `jax.distributed.initialize`.
 
@@ -28,8 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._chunks import batch_sharding, run_chunks, shard_batch  # noqa: F401 (re-exported)
 from ._impact import (
     DEFAULT_STEPS_PER_CONTACT,
     OUTCOME_FIELDS,
@@ -59,9 +59,6 @@ ADHESION_SCALINGS = ("fixed", "proportional")
 #: (against the exact Hertz–Tsuji value) is below 1e-6 at 50 steps, which moves $v_{cs}$ by
 #: ~$|\delta e|/(e(1-e^2)) \approx 3\times10^{-6}$ relative, far below the tolerance of 1e-3.
 VCS_STEPS_PER_CONTACT = 50
-
-#: Batch axis name of the device mesh.
-BATCH_AXIS = "batch"
 
 #: The columns of a sweep table after the parameters and v0, in order.
 OUTCOME_COLUMNS = ("status", *OUTCOME_FIELDS, "energy_final", "n_steps")
@@ -166,38 +163,7 @@ def sticking_velocity_estimate(params: Params) -> Array:
 
 
 # ----------------------------------------------------------------------------------------------
-# Sharding.
-
-
-def batch_sharding(devices: Sequence[Any] | None = None) -> NamedSharding:
-    """A `NamedSharding` that splits axis 0 over a 1-D mesh of `devices` (default: all devices
-    of every process, `jax.devices()`)."""
-    devices = list(jax.devices() if devices is None else devices)
-    return NamedSharding(Mesh(np.array(devices), (BATCH_AXIS,)), PartitionSpec(BATCH_AXIS))
-
-
-def shard_batch(x: Any, sharding: NamedSharding) -> Array:
-    """Place the host array `x` (same value on every process; axis 0 divisible by the number of
-    devices) as a global array split along axis 0. Works across hosts: each process supplies
-    only the shards of its own devices."""
-    x = np.asarray(x)
-    return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
-
-
-def to_host(x: Array) -> np.ndarray:
-    """The full value of a (possibly multi-host) global array as numpy, on every process."""
-    if getattr(x, "is_fully_addressable", True):
-        return np.asarray(x)
-    from jax.experimental import multihost_utils
-
-    return np.asarray(multihost_utils.process_allgather(x, tiled=True))
-
-
-def _pad(x: np.ndarray, size: int) -> np.ndarray:
-    """Pad axis 0 to `size` by repeating the last row (a valid impact, discarded afterwards)."""
-    if len(x) == size:
-        return x
-    return np.concatenate([x, np.repeat(x[-1:], size - len(x), axis=0)])
+# Batches.
 
 
 def _flat_inputs(params: Params, extra: Sequence[Any] = ()) -> tuple[list[np.ndarray], tuple]:
@@ -206,23 +172,6 @@ def _flat_inputs(params: Params, extra: Sequence[Any] = ()) -> tuple[list[np.nda
     leaves = [np.asarray(x, dtype=dtype) for x in (*params, *extra)]
     shape = np.broadcast_shapes(*(x.shape for x in leaves))
     return [np.broadcast_to(x, shape).reshape(-1) for x in leaves], shape
-
-
-def _progress(total: int, enabled: bool, desc: str):
-    if not enabled or total <= 1 or jax.process_index() != 0:  # one bar, on the first host
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency, but stay usable without it
-        return None
-    return tqdm(total=total, desc=desc, unit="chunk")
-
-
-def _chunks(n: int, chunk_size: int | None, n_devices: int) -> tuple[int, int]:
-    """(lanes per chunk, number of chunks); the chunk is a multiple of the device count."""
-    size = n if chunk_size is None else min(int(chunk_size), n)
-    size = -(-size // n_devices) * n_devices
-    return size, -(-n // size)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -344,6 +293,7 @@ def sweep(
     steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
     progress: bool = False,
     devices: Sequence[Any] | None = None,
+    checkpoint: str | None = None,
     **impact_options: Any,
 ) -> SweepTable:
     r"""Every impact of a batch, as a `SweepTable` (one row per impact).
@@ -351,8 +301,9 @@ def sweep(
     `params` fields and `v0` (m/s) are broadcast together, as in `jaxdem.impact`; use `grid` for
     an outer product. The flattened batch runs in chunks of `chunk_size` impacts (the last one
     padded, so one compiled function serves all), each sharded over `devices` (default all);
-    `progress=True` shows a tqdm bar when there is more than one chunk. `adhesion_scaling`:
-    see `scale_adhesion`. Other keywords (`steps_per_contact`, `yield_law`, `damping_overlap`,
+    `progress=True` shows a tqdm bar when there is more than one chunk. `checkpoint`: a folder
+    where every finished chunk is written at once, so that the same call after an interruption
+    resumes from it (`jaxdem._chunks.run_chunks`). `adhesion_scaling`: see `scale_adhesion`. Other keywords (`steps_per_contact`, `yield_law`, `damping_overlap`,
     `locate_events`, `max_steps`) go to `jaxdem.impact`.
     """
     if "trajectory" in impact_options:
@@ -361,25 +312,24 @@ def sweep(
     check_velocity(v0)
     params = scale_adhesion(params, adhesion_scaling)
     flat, _ = _flat_inputs(params, (v0,))
-    n = len(flat[0])
-    sharding = batch_sharding(devices)
-    size, n_chunks = _chunks(n, chunk_size, sharding.mesh.size)
     options = _impact_options(model, steps_per_contact, impact_options)
-    bar = _progress(n_chunks, progress, "sweep")
-    parts: list[dict[str, np.ndarray]] = []
-    for c in range(n_chunks):
-        sl = slice(c * size, min((c + 1) * size, n))
-        leaves = [shard_batch(_pad(x[sl], size), sharding) for x in flat]
-        out = _outcome_arrays(Params(*leaves[:-1]), leaves[-1], options)
-        k = sl.stop - sl.start
-        parts.append({name: to_host(v)[:k] for name, v in out.items()})
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+
+    def kernel(*leaves):
+        return _outcome_arrays(Params(*leaves[:-1]), leaves[-1], options)
+
+    out = run_chunks(
+        kernel,
+        flat,
+        chunk_size=chunk_size,
+        devices=devices,
+        progress=progress,
+        desc="sweep",
+        checkpoint=checkpoint,
+        settings=(options, adhesion_scaling),
+    )
     columns = {name: x for name, x in zip((*PARAM_NAMES, "v0"), flat, strict=True)}
     for name in OUTCOME_COLUMNS:
-        columns[name] = np.concatenate([p[name] for p in parts])
+        columns[name] = out[name]
     meta = {"model": model, "adhesion_scaling": adhesion_scaling, **dict(options)}
     return SweepTable(columns, meta)
 
@@ -413,6 +363,9 @@ class CriticalVelocity(NamedTuple):
       3 non-monotone classification in the scan, 4 an undecided impact; `VCS_STATUS_NAMES`.
     - `transitions`: the number of changes stuck↔detached along the scan (1 when monotone).
     - `estimate` (m/s): `sticking_velocity_estimate`, the centre of the default search range.
+    - `valid` (bool): the impacts at both ends of the final bracket stayed inside the contact
+      law's small-strain range (`jaxdem.Outcome.valid`); for lanes out of range, the impact at
+      the end of the range that was reached.
     """
 
     v_cs: Array
@@ -421,6 +374,7 @@ class CriticalVelocity(NamedTuple):
     status: Array
     transitions: Array
     estimate: Array
+    valid: Array
 
     @property
     def ok(self) -> Array:
@@ -457,6 +411,28 @@ def lockstep_bisection(
 
     Returns `(lower, upper, status, transitions)` (status codes `VCS_*`).
     """
+
+    def classify(v):
+        stuck, undecided = is_stuck(v)
+        return stuck, undecided, jnp.ones(v.shape, bool)
+
+    bracket = _bisection(classify, v_min, v_max, n_scan, n_bisect)
+    return bracket.lower, bracket.upper, bracket.status, bracket.transitions
+
+
+class _Bracket(NamedTuple):
+    lower: Array
+    upper: Array
+    status: Array
+    transitions: Array
+    valid: Array  # the classifier's flag at the bracket's ends (both must hold)
+
+
+def _bisection(classify: Any, v_min: Array, v_max: Array, n_scan: int, n_bisect: int) -> _Bracket:
+    """`lockstep_bisection` with a classifier `v -> (stuck, undecided, valid)` that also flags
+    each impact (e.g. inside the law's small-strain range); the flag is kept at both ends of the
+    final bracket (at `v_max` for lanes stuck everywhere, at `v_min` for lanes detached
+    everywhere)."""
     log_lo, log_hi = jnp.log(v_min), jnp.log(v_max)
     fractions = jnp.linspace(0.0, 1.0, n_scan, dtype=log_lo.dtype)
     scan_v = jnp.exp(log_lo[:, None] + (log_hi - log_lo)[:, None] * fractions)  # (lanes, n_scan)
@@ -466,33 +442,40 @@ def lockstep_bisection(
         lower: Array
         upper: Array
         scan_stuck: Array
+        scan_valid: Array
+        valid_lower: Array
+        valid_upper: Array
         undecided: Array
 
-    def from_scan(scan_stuck: Array) -> tuple[Array, Array]:
+    def from_scan(scan_stuck: Array, scan_valid: Array) -> tuple[Array, ...]:
         n_stuck = jnp.sum(scan_stuck, axis=1)
         j = jnp.clip(n_stuck, 1, n_scan - 1)[:, None]  # the cell [j-1, j] of a monotone lane
-        lower = jnp.take_along_axis(scan_v, j - 1, axis=1)[:, 0]
-        upper = jnp.take_along_axis(scan_v, j, axis=1)[:, 0]
-        return lower, upper
+
+        def at(table, column):
+            return jnp.take_along_axis(table, column, axis=1)[:, 0]
+
+        return at(scan_v, j - 1), at(scan_v, j), at(scan_valid, j - 1), at(scan_valid, j)
 
     def body(k: Array, s: State) -> State:
         in_scan = k < n_scan
         column = jnp.minimum(k, n_scan - 1)
         v_mid = jnp.sqrt(s.lower * s.upper)
         v = jnp.where(in_scan, scan_v[:, column], v_mid)
-        stuck, undecided = is_stuck(v)
+        stuck, undecided, valid = classify(v)
         scan_stuck = jnp.where(in_scan, s.scan_stuck.at[:, column].set(stuck), s.scan_stuck)
-        lo_scan, hi_scan = from_scan(scan_stuck)
+        scan_valid = jnp.where(in_scan, s.scan_valid.at[:, column].set(valid), s.scan_valid)
+        lo_scan, hi_scan, valid_lo_scan, valid_hi_scan = from_scan(scan_stuck, scan_valid)
         lower = jnp.where(in_scan, lo_scan, jnp.where(stuck, v, s.lower))
         upper = jnp.where(in_scan, hi_scan, jnp.where(stuck, s.upper, v))
-        return State(lower, upper, scan_stuck, s.undecided | undecided)
+        valid_lower = jnp.where(in_scan, valid_lo_scan, jnp.where(stuck, valid, s.valid_lower))
+        valid_upper = jnp.where(in_scan, valid_hi_scan, jnp.where(stuck, s.valid_upper, valid))
+        return State(
+            lower, upper, scan_stuck, scan_valid, valid_lower, valid_upper, s.undecided | undecided
+        )
 
-    start = State(
-        lower=v_min,
-        upper=v_max,
-        scan_stuck=jnp.zeros((n_lanes, n_scan), dtype=bool),
-        undecided=jnp.zeros((n_lanes,), dtype=bool),
-    )
+    flags = jnp.zeros((n_lanes, n_scan), dtype=bool)
+    lanes = jnp.zeros((n_lanes,), dtype=bool)
+    start = State(v_min, v_max, flags, flags, lanes, lanes, lanes)
     end = lax.fori_loop(0, n_scan + n_bisect, body, start)
     flips = end.scan_stuck[:, 1:] != end.scan_stuck[:, :-1]
     transitions = jnp.sum(flips, axis=1)
@@ -511,7 +494,12 @@ def lockstep_bisection(
     below = status == VCS_BELOW_RANGE
     lower = jnp.where(unbracketed, v_max, jnp.where(below, jnp.nan, end.lower))
     upper = jnp.where(unbracketed, jnp.nan, jnp.where(below, v_min, end.upper))
-    return lower, upper, status.astype(jnp.int32), transitions.astype(jnp.int32)
+    valid = jnp.where(
+        unbracketed,
+        end.scan_valid[:, -1],
+        jnp.where(below, end.scan_valid[:, 0], end.valid_lower & end.valid_upper),
+    )
+    return _Bracket(lower, upper, status.astype(jnp.int32), transitions.astype(jnp.int32), valid)
 
 
 def _vcs_kernel(
@@ -525,13 +513,13 @@ def _vcs_kernel(
     """`lockstep_bisection` with `jaxdem.impact` as the classifier, on 1-D lanes."""
     kw = dict(options)
 
-    def is_stuck(v: Array) -> tuple[Array, Array]:
+    def classify(v: Array) -> tuple[Array, Array, Array]:
         out = impact(params, v, **kw)
-        return out.status == STUCK, out.status == UNDECIDED
+        return out.status == STUCK, out.status == UNDECIDED, out.valid
 
-    lower, upper, status, transitions = lockstep_bisection(is_stuck, v_min, v_max, n_scan, n_bisect)
-    v_cs = jnp.where(status == VCS_OK, jnp.sqrt(lower * upper), jnp.nan)
-    return v_cs, lower, upper, status, transitions
+    b = _bisection(classify, v_min, v_max, n_scan, n_bisect)
+    v_cs = jnp.where(b.status == VCS_OK, jnp.sqrt(b.lower * b.upper), jnp.nan)
+    return v_cs, b.lower, b.upper, b.status, b.transitions, b.valid
 
 
 _vcs_jit = jax.jit(_vcs_kernel, static_argnames=("options", "n_scan", "n_bisect"))
@@ -551,6 +539,7 @@ def critical_sticking_velocity(
     chunk_size: int | None = None,
     progress: bool = False,
     devices: Sequence[Any] | None = None,
+    checkpoint: str | None = None,
     **impact_options: Any,
 ) -> CriticalVelocity:
     r"""The critical sticking velocity $v_{cs}$ (m/s): stuck below it, detached above (Fig. 5).
@@ -568,7 +557,8 @@ def critical_sticking_velocity(
     $v_{cs}$; `adhesion_scaling` `"fixed"` | `"proportional"` (`scale_adhesion`);
     `steps_per_contact` for the Gear solve (default 50: the classification needs no more);
     `chunk_size` lanes per compiled call (default all; a tqdm bar with `progress=True` when
-    there are several chunks); `devices` to shard the lanes over (default all); other keywords
+    there are several chunks); `devices` to shard the lanes over (default all); `checkpoint` a
+    folder that makes an interrupted run resumable (as in `sweep`); other keywords
     (`yield_law`, `damping_overlap`, `max_steps`, ...) go to `jaxdem.impact`.
 
     Works on concrete values (sharded, chunked, validated) and under `jax.jit`/`jax.vmap`
@@ -599,7 +589,8 @@ def critical_sticking_velocity(
         shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
         flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
         res = _vcs_kernel(Params(*flat[:-3]), flat[-3], flat[-2], options, n_scan, n_bisect)
-        return CriticalVelocity(*(r.reshape(shape) for r in res), flat[-1].reshape(shape))
+        res = [r.reshape(shape) for r in res]
+        return CriticalVelocity(*res[:5], flat[-1].reshape(shape), res[5])
 
     flat, shape = _flat_inputs(params, (lo, hi, estimate))
     lo_flat, hi_flat, est_flat = flat[-3:]
@@ -610,22 +601,26 @@ def critical_sticking_velocity(
         )
     ratio = float(np.max(hi_flat / lo_flat))
     n_bisect = bisection_iterations(ratio, n_scan, rtol)
-    n = len(lo_flat)
-    sharding = batch_sharding(devices)
-    size, n_chunks = _chunks(n, chunk_size, sharding.mesh.size)
-    bar = _progress(n_chunks, progress, "v_cs")
-    parts: list[list[np.ndarray]] = []
-    for c in range(n_chunks):
-        sl = slice(c * size, min((c + 1) * size, n))
-        leaves = [shard_batch(_pad(x[sl], size), sharding) for x in flat[:-1]]
+
+    def kernel(*leaves):
         res = _vcs_jit(Params(*leaves[:-2]), leaves[-2], leaves[-1], options, n_scan, n_bisect)
-        parts.append([to_host(r)[: sl.stop - sl.start] for r in res])
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    res = [np.concatenate([p[i] for p in parts]).reshape(shape) for i in range(5)]
-    return CriticalVelocity(*res, est_flat.reshape(shape))
+        return dict(zip(_VCS_FIELDS, res, strict=True))
+
+    out = run_chunks(
+        kernel,
+        flat[:-1],
+        chunk_size=chunk_size,
+        devices=devices,
+        progress=progress,
+        desc="v_cs",
+        checkpoint=checkpoint,
+        settings=(options, n_scan, n_bisect, adhesion_scaling),
+    )
+    res = {name: out[name].reshape(shape) for name in _VCS_FIELDS}
+    return CriticalVelocity(**res, estimate=est_flat.reshape(shape))
+
+
+_VCS_FIELDS = ("v_cs", "lower", "upper", "status", "transitions", "valid")
 
 
 def vcs_status_name(status: Any) -> str:

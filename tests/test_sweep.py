@@ -392,3 +392,56 @@ def test_sharded_over_four_devices_matches_one():
     np.testing.assert_allclose(out["four"]["v_cs"], out["one"]["v_cs"], rtol=1e-12)
     np.testing.assert_allclose(out["four"]["e"], out["one"]["e"], rtol=1e-12)
     assert all(e > 0 for e in out["four"]["e"])  # just above v_cs: detached, slowly
+
+
+# ----------------------------------------------------------------------------------------------
+# An interrupted sweep loses nothing: killed mid-run, the same command resumes and writes the
+# file an uninterrupted run writes.
+
+
+def _jaxdem(*argv, **kw):
+    return subprocess.Popen(
+        [sys.executable, "-m", "jaxdem._cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+@pytest.mark.parametrize("command", ["sweep", "vcs"])
+def test_killed_run_resumes_from_its_chunks(tmp_path, command):
+    import signal
+    import time
+
+    if command == "sweep":
+        argv = ["sweep", "--model", "elastic", "--v0-range", "1e-3:3:96", "--alpha-d", "0.3"]
+        argv += ["--steps-per-contact", "100", "--chunk-size", "2", "--no-progress"]
+    else:
+        argv = ["vcs", "--model", "elastic", "--r-eff-range", "0.1e-6:1e-6:48"]
+        argv += ["--steps-per-contact", "30", "--chunk-size", "2", "--no-progress"]
+    suffix = ".csv"
+    killed, whole = tmp_path / f"killed{suffix}", tmp_path / f"whole{suffix}"
+    partial = tmp_path / f"killed{suffix}.partial"
+
+    proc = _jaxdem(*argv, "--out", str(killed))
+    deadline = time.monotonic() + 300
+    while not list(partial.glob("chunk_*.npz")) and time.monotonic() < deadline:
+        if proc.poll() is not None:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(list(partial.glob("chunk_*.npz")))
+    assert not killed.exists() and 1 <= done < (48 if command == "sweep" else 24), done
+
+    resumed = _jaxdem(*argv, "--out", str(killed))
+    _, err = resumed.communicate(timeout=600)
+    assert resumed.returncode == 0, err
+    assert "resuming" in err and f"{done} of" in err
+    assert not partial.exists()
+
+    fresh = _jaxdem(*argv, "--out", str(whole))
+    _, err = fresh.communicate(timeout=600)
+    assert fresh.returncode == 0 and "resuming" not in err, err
+    assert killed.read_bytes() == whole.read_bytes()

@@ -1,0 +1,214 @@
+r"""Running a long batch in fixed-size chunks: sharding, padding, progress, and resuming.
+
+`run_chunks` splits a flat batch of lanes into chunks of one size (the last one padded by
+repeating its last lane, so one compiled function serves every chunk), places each chunk on a
+1-D device mesh (`batch_sharding`, `shard_batch`), runs it, and copies the result to the host.
+
+With a `checkpoint` folder every finished chunk is written there at once (`chunk_00000.npz`,
+written to a temporary name and renamed, so a killed process never leaves half a file), next
+to a `manifest.json` holding a fingerprint of the whole batch (every input value, the static
+settings, the chunk size and the jaxdem version). Run again with the same inputs, it reads the
+chunks present and computes only the rest, so an interrupted sweep loses at most the chunk in
+flight and ends with exactly the arrays of an uninterrupted run. A folder holding chunks of a
+different batch is refused, never mixed in.
+
+The numerical kernels import nothing from here; `tqdm` is imported lazily.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pathlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+Array = jax.Array
+
+#: Batch axis name of the device mesh.
+BATCH_AXIS = "batch"
+
+MANIFEST = "manifest.json"
+
+
+def batch_sharding(devices: Sequence[Any] | None = None) -> NamedSharding:
+    """A `NamedSharding` that splits axis 0 over a 1-D mesh of `devices` (default: all devices
+    of every process, `jax.devices()`)."""
+    devices = list(jax.devices() if devices is None else devices)
+    return NamedSharding(Mesh(np.array(devices), (BATCH_AXIS,)), PartitionSpec(BATCH_AXIS))
+
+
+def shard_batch(x: Any, sharding: NamedSharding) -> Array:
+    """Place the host array `x` (same value on every process; axis 0 divisible by the number of
+    devices) as a global array split along axis 0. Works across hosts: each process supplies
+    only the shards of its own devices."""
+    x = np.asarray(x)
+    return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
+
+
+def to_host(x: Array) -> np.ndarray:
+    """The full value of a (possibly multi-host) global array as numpy, on every process."""
+    if getattr(x, "is_fully_addressable", True):
+        return np.asarray(x)
+    from jax.experimental import multihost_utils
+
+    return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+
+
+def pad(x: np.ndarray, size: int) -> np.ndarray:
+    """Pad axis 0 to `size` by repeating the last row (a valid lane, discarded afterwards)."""
+    if len(x) == size:
+        return x
+    return np.concatenate([x, np.repeat(x[-1:], size - len(x), axis=0)])
+
+
+def chunk_layout(n: int, chunk_size: int | None, n_devices: int) -> tuple[int, int]:
+    """(lanes per chunk, number of chunks); the chunk is a multiple of the device count."""
+    size = n if chunk_size is None else min(int(chunk_size), n)
+    size = -(-size // n_devices) * n_devices
+    return size, -(-n // size)
+
+
+def progress_bar(total: int, enabled: bool, desc: str, initial: int = 0):
+    """A tqdm bar on stderr (first host only), or None when off or for a single chunk."""
+    if not enabled or total <= 1 or jax.process_index() != 0:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency, but stay usable without it
+        return None
+    return tqdm(total=total, initial=initial, desc=desc, unit="chunk")
+
+
+def fingerprint(flat: Sequence[np.ndarray], settings: Any) -> str:
+    """A SHA-256 of every input value and the static settings (their `repr`)."""
+    from . import __version__
+
+    digest = hashlib.sha256()
+    digest.update(f"jaxdem {__version__}\n{settings!r}\n".encode())
+    for x in flat:
+        x = np.ascontiguousarray(x)
+        digest.update(f"{x.dtype.str}{x.shape}".encode())
+        digest.update(x.tobytes())
+    return digest.hexdigest()
+
+
+class CheckpointError(ValueError):
+    """A checkpoint folder that belongs to another batch (refused, never mixed in)."""
+
+
+class Checkpoint:
+    """The chunk files of one batch in a folder (see the module docstring)."""
+
+    def __init__(self, folder: str | os.PathLike, key: str, n_chunks: int, size: int) -> None:
+        self.folder = pathlib.Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        manifest = self.folder / MANIFEST
+        mine = {"key": key, "n_chunks": n_chunks, "chunk_size": size}
+        if manifest.exists():
+            try:
+                theirs = json.loads(manifest.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                theirs = None
+            if theirs != mine:
+                raise CheckpointError(
+                    f"the checkpoint folder {str(self.folder)!r} holds chunks of a different "
+                    "run (other inputs, settings or chunk size); remove it or choose another"
+                )
+        else:
+            _write_atomic(manifest, json.dumps(mine, indent=1).encode())
+
+    def path(self, index: int) -> pathlib.Path:
+        return self.folder / f"chunk_{index:05d}.npz"
+
+    def done(self) -> list[int]:
+        return [i for i in range(self._n_chunks()) if self.path(i).exists()]
+
+    def _n_chunks(self) -> int:
+        return json.loads((self.folder / MANIFEST).read_text(encoding="utf-8"))["n_chunks"]
+
+    def load(self, index: int) -> dict[str, np.ndarray]:
+        with np.load(self.path(index)) as data:
+            return {name: data[name] for name in data.files}
+
+    def save(self, index: int, arrays: dict[str, np.ndarray]) -> None:
+        import io
+
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        _write_atomic(self.path(index), buffer.getvalue())
+
+    def remove(self) -> None:
+        """Delete the folder once the run's results are written."""
+        import shutil
+
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _write_atomic(path: pathlib.Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def run_chunks(
+    kernel: Callable[..., dict[str, Array]],
+    flat: Sequence[np.ndarray],
+    *,
+    chunk_size: int | None,
+    devices: Sequence[Any] | None = None,
+    progress: bool = False,
+    desc: str = "batch",
+    checkpoint: str | os.PathLike | None = None,
+    settings: Any = None,
+) -> dict[str, np.ndarray]:
+    """Run `kernel(*leaves) -> {name: array}` over the flat lanes `flat` (1-D host arrays of
+    equal length) in chunks, and return every output concatenated over all lanes (numpy).
+
+    `chunk_size` lanes per call (None: one chunk), sharded over `devices` (default all);
+    `progress` shows a tqdm bar when there are several chunks; `checkpoint` names a folder
+    that makes the run resumable (module docstring), `settings` the static configuration that
+    belongs to its fingerprint.
+    """
+    n = len(flat[0])
+    sharding = batch_sharding(devices)
+    size, n_chunks = chunk_layout(n, chunk_size, sharding.mesh.size)
+    store = None
+    done: set[int] = set()
+    if checkpoint is not None:
+        key = fingerprint(flat, (desc, settings))
+        store = Checkpoint(checkpoint, key, n_chunks, size)
+        done = set(store.done())
+        if done and jax.process_index() == 0:
+            sys.stderr.write(
+                f"jaxdem: resuming {desc} from {str(store.folder)!r}: {len(done)} of {n_chunks} "
+                "chunks already done\n"
+            )
+    bar = progress_bar(n_chunks, progress, desc, initial=len(done))
+    parts: list[dict[str, np.ndarray]] = []
+    for c in range(n_chunks):
+        if c in done:
+            parts.append(store.load(c))
+            continue
+        sl = slice(c * size, min((c + 1) * size, n))
+        leaves = [shard_batch(pad(x[sl], size), sharding) for x in flat]
+        out = kernel(*leaves)
+        k = sl.stop - sl.start
+        part = {name: to_host(v)[:k] for name, v in out.items()}
+        if store is not None and jax.process_index() == 0:
+            store.save(c, part)
+        parts.append(part)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
