@@ -221,7 +221,14 @@ def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
 class DampingFit(NamedTuple):
     """Result of `calibrate_damping`: the fitted `alpha_d`, the `restitution` it gives, the
     `iterations` and `loss` of L-BFGS, the loss `history`, and `converged`
-    ($|e - e^*| \\le$ `tol_restitution`)."""
+    ($|e - e^*| \\le$ `tol_restitution`).
+
+    `restitution_max` and `restitution_min` are the reachable range of $e$ over
+    $0 \\le \\alpha_d \\le$ `ALPHA_MAX` (at $\\alpha_d = 0$ and at `ALPHA_MAX`), computed before
+    optimising; `reachable` says whether the target lies in it. An unreachable target is not
+    optimised: `converged` is False, and `alpha_d`, `restitution` are those of the nearer end
+    of the range (the closest the model comes), with no iterations.
+    """
 
     alpha_d: Array
     restitution: Array
@@ -229,6 +236,9 @@ class DampingFit(NamedTuple):
     loss: Array
     history: Array
     converged: Array
+    restitution_max: Array
+    restitution_min: Array
+    reachable: Array
 
 
 @functools.partial(jax.jit, static_argnums=(0, 4))
@@ -246,6 +256,35 @@ def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array,
         return alpha, e, fit.iterations, fit.loss, fit.history
 
     return jax.vmap(one)(params, v0, target)
+
+
+def restitution_range(
+    params: Params,
+    v0: Any = 1.0,
+    model: str = "elastic-plastic",
+    *,
+    steps_per_contact: int = CALIBRATION_STEPS,
+) -> tuple[Array, Array]:
+    r"""The restitution coefficients that damping can give, $(e(\alpha_d = 0),\ e(\alpha_d =$
+    `ALPHA_MAX`$))$: the largest and the smallest, since more damping only takes more energy.
+    `params` and `v0` broadcast (their `alpha_d` is ignored); one batched impact per end. A
+    stuck impact has $e = 0$. Used by `calibrate_damping` to refuse a target out of reach
+    before optimising.
+    """
+    from ._impact import impact
+
+    check_params(params)
+    check_velocity(v0)
+    shape = np.broadcast_shapes(*(np.shape(x) for x in params), np.shape(v0))
+    ends = jnp.asarray([0.0, ALPHA_MAX]).reshape((2,) + (1,) * len(shape))
+    out = impact(
+        params._replace(alpha_d=ends),
+        v0,
+        model,
+        steps_per_contact=steps_per_contact,
+        autodiff="forward",
+    )
+    return out.restitution[0], out.restitution[1]
 
 
 def calibrate_damping(
@@ -267,8 +306,10 @@ def calibrate_damping(
     (its `alpha_d` is ignored). Without adhesion the answer is the exact
     $\alpha_d = -\sqrt5\ln e/\sqrt{\ln^2e+\pi^2}$ (Antypov & Elliott 2011), independent of `v0`.
 
-    A target the model cannot reach (above the restitution at $\alpha_d = 0$, which plastic and
-    adhesive losses cap, or a sticking impact) comes back with `converged = False`.
+    A target the model cannot reach is refused before optimising: `restitution_range` gives
+    $e$ at $\alpha_d = 0$ (the largest: plastic and adhesive losses cap it) and at
+    `ALPHA_MAX`; a target outside comes back with `reachable = False`, `converged = False` and
+    that range (`DampingFit`), in the time of two impacts.
     """
     params = limestone() if params is None else params
     check_params(params)
@@ -285,15 +326,43 @@ def calibrate_damping(
     n = flat_t.shape[0]
     p = Params(*(jnp.broadcast_to(jnp.asarray(x, dtype), (n,)) for x in params))
     p = p._replace(alpha_d=jnp.full((n,), alpha_d0, dtype))
-    alpha, e, iters, loss, hist = _fit_damping(
-        _config(model, steps_per_contact), p, flat_v, flat_t, int(max_iter)
-    )
-    converged = jnp.abs(e - flat_t) <= tol_restitution
+    e_max, e_min = restitution_range(p, flat_v, model, steps_per_contact=steps_per_contact)
+    reachable = (flat_t <= e_max + tol_restitution) & (flat_t >= e_min - tol_restitution)
+    nearest_alpha = jnp.where(flat_t > e_max, 0.0, ALPHA_MAX).astype(dtype)
+    nearest_e = jnp.where(flat_t > e_max, e_max, e_min)
+    if bool(jnp.any(reachable)):
+        # Unreachable lanes get a reachable stand-in target (the middle of their range), so
+        # that they do not hold the vmapped optimisation for `max_iter` iterations.
+        stand_in = jnp.where(reachable, flat_t, jnp.clip(0.5 * (e_max + e_min), 1e-3, 1 - 1e-3))
+        alpha, e, iters, loss, hist = _fit_damping(
+            _config(model, steps_per_contact), p, flat_v, stand_in, int(max_iter)
+        )
+    else:
+        alpha, e = nearest_alpha, nearest_e
+        iters = jnp.zeros((n,), jnp.int32)
+        loss = jnp.full((n,), jnp.inf, dtype)
+        hist = jnp.full((n, int(max_iter)), jnp.inf, dtype)
+    alpha = jnp.where(reachable, alpha, nearest_alpha)
+    e = jnp.where(reachable, e, nearest_e)
+    iters = jnp.where(reachable, iters, 0)
+    loss = jnp.where(reachable, loss, jnp.inf)
+    hist = jnp.where(reachable[:, None], hist, jnp.inf)
+    converged = reachable & (jnp.abs(e - flat_t) <= tol_restitution)
 
     def r(x):
         return x.reshape(shape + x.shape[1:])
 
-    return DampingFit(r(alpha), r(e), r(iters), r(loss), r(hist), r(converged))
+    return DampingFit(
+        r(alpha),
+        r(e),
+        r(iters),
+        r(loss),
+        r(hist),
+        r(converged),
+        r(e_max),
+        r(e_min),
+        r(reachable),
+    )
 
 
 # ----------------------------------------------------------------------------------------------

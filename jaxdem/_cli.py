@@ -143,6 +143,19 @@ def print_json(obj: dict[str, Any]) -> None:
     sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
+def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float) -> None:
+    """One line on stderr when impacts left the small-strain range of the laws (the results
+    are still written; they are marked `valid = false`)."""
+    from ._contact import SMALL_STRAIN_LIMIT
+
+    what = "the impact" if n_total == 1 else f"{n_invalid} of {n_total} impacts"
+    sys.stderr.write(
+        f"jaxdem {command}: warning: {what} left the small-strain range of the contact law "
+        f"(h_max/R_eff up to {worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g}); results are marked "
+        "valid = false (docs/model.md §3)\n"
+    )
+
+
 # ----------------------------------------------------------------------------------------------
 # jaxdem impact
 
@@ -180,6 +193,7 @@ def _add_impact(sub) -> None:
 def _run_impact(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ._contact import SMALL_STRAIN_LIMIT
     from ._impact import OUTCOME_FIELDS, STATUS_NAMES, impact
     from ._params import check_velocity
 
@@ -202,6 +216,8 @@ def _run_impact(args: argparse.Namespace) -> int:
 
         title = f"{options['model']}, v0 = {args.v0:g} m/s, alpha_d = {float(params.alpha_d):g}"
         save_figure(plot_impact(out, title=title), args.plot)
+    if not result["valid"]:
+        warn_invalid(args.command, 1, 1, float(np.asarray(out.max_overlap)) / float(params.r_eff))
     if args.json:
         print_json({**result, "v0": args.v0, **options, "params": params_dict(params)})
         return 0
@@ -220,6 +236,10 @@ def _run_impact(args: argparse.Namespace) -> int:
     print(
         f"  energy: damping    {result['energy_damping']:.4e} J, "
         f"hysteresis {result['energy_plastic']:.4e} J"
+    )
+    print(
+        f"  small strain       {'yes' if result['valid'] else 'NO'} "
+        f"(h_max/R_eff = {result['max_overlap'] / float(params.r_eff):.3g}, limit {SMALL_STRAIN_LIMIT:g})"
     )
     if args.plot is not None:
         print(f"  plot               {args.plot}")
@@ -284,6 +304,8 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         alpha_d0=args.alpha_d0,
         steps_per_contact=options["steps_per_contact"],
     )
+    if not bool(fit.reachable):
+        raise UserError(_unreachable_message(args, params, options, fit))
     result = {
         "alpha_d": json_number(fit.alpha_d),
         "restitution": json_number(fit.restitution),
@@ -302,6 +324,51 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         f"{status}, {result['iterations']} iterations"
     )
     return 0 if result["converged"] else 1
+
+
+def _unreachable_message(args: argparse.Namespace, params, options: dict[str, Any], fit) -> str:
+    """Why a calibration target is out of reach, and what would reach it (the largest e,
+    at alpha_d = 0, of the elastic model, without adhesion, and at 10x and 0.1x v0)."""
+    import numpy as np
+
+    from ._calibrate import ALPHA_MAX
+    from ._impact import impact
+
+    target, model, steps = args.target_restitution, options["model"], options["steps_per_contact"]
+    e_max, e_min = float(fit.restitution_max), float(fit.restitution_min)
+    where = f"at v0 = {args.v0:g} m/s the {model} model gives e in [{e_min:.4g}, {e_max:.4g}]"
+    where += f" for alpha_d in [0, {ALPHA_MAX:g}]"
+    if target < e_min:
+        return (
+            f"--target-restitution {target:g} is not reachable: {where}; even alpha_d = "
+            f"{ALPHA_MAX:g} leaves e = {e_min:.4g} (a lower target needs another model or v0)"
+        )
+    undamped = params._replace(alpha_d=0.0)
+    alternatives = [
+        ("without adhesion (--adhesion-force 0)", undamped._replace(adhesion_force=0.0), 1.0),
+        (f"at --v0 {10 * args.v0:g}", undamped, 10.0),
+        (f"at --v0 {args.v0 / 10:g}", undamped, 0.1),
+    ]
+    stacked = type(params)(
+        *(np.array([getattr(q, n) for _, q, _ in alternatives]) for n in params._fields)
+    )
+    v0 = args.v0 * np.array([f for *_, f in alternatives])
+    kw = dict(steps_per_contact=steps, autodiff="forward")
+    e = np.asarray(impact(stacked, v0, model, **kw).restitution)
+    tried = [(label, float(x)) for (label, _, _), x in zip(alternatives, e, strict=True)]
+    if model != "elastic":
+        e_el = float(impact(undamped, args.v0, "elastic", **kw).restitution)
+        tried.insert(0, ("with --model elastic (no plastic loss)", e_el))
+    losses = "adhesive" if model == "elastic" else "plastic and adhesive"
+    reach = [f"{label} (e <= {x:.4g})" for label, x in tried if x >= target]
+    miss = [f"{label} (e <= {x:.4g})" for label, x in tried if not x >= target]
+    advice = f"it would reach {target:g} " + " or ".join(reach) if reach else ""
+    if miss:
+        advice += ("; not " if reach else f"it would not reach {target:g} ") + " nor ".join(miss)
+    return (
+        f"--target-restitution {target:g} is not reachable: {where}; the {losses} losses cap "
+        f"e at {e_max:.4g} even without damping. Undamped, {advice}"
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -337,6 +404,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)
+    except KeyboardInterrupt:
+        sys.stderr.write(
+            f"jaxdem {args.command}: interrupted; finished chunks are kept (FILE.partial/), "
+            "rerun the same command to resume\n"
+            if args.command in ("sweep", "vcs")
+            else f"jaxdem {args.command}: interrupted\n"
+        )
+        return 130
     except (ValueError, TypeError, UserError) as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         sys.stderr.write(f"jaxdem {args.command}: error: {msg}\n")
