@@ -27,7 +27,8 @@ import optax
 from jax import lax
 
 from ._contact import ContactModel
-from ._impact import DETACHED, ImpactConfig, _common_dtype, _solve
+from ._impact import DETACHED, ImpactConfig, _common_dtype
+from ._impact import _solve as _solve_impact
 from ._params import Params, check_params, check_velocity, limestone
 
 Array = jax.Array
@@ -54,6 +55,12 @@ class Sensitivity(NamedTuple):
     d_v0: Array
     smooth: Array
     status: Array
+
+
+#: One impact, jitted on its own: the optimisers below evaluate it at several places (line
+#: search, gradients, the final values), and a nested `jit` is traced and lowered once for all
+#: of them instead of once per place (it was 20 s of tracing per optimiser).
+_solve = jax.jit(_solve_impact, static_argnums=0)
 
 
 def _config(model: str, steps_per_contact: int, **options: Any) -> ImpactConfig:
@@ -128,7 +135,7 @@ def sensitivities(
 # Least squares by optax L-BFGS with forward-mode residual Jacobians.
 
 
-#: Gear steps per contact time in the fits: the error on e is ~1e-8 there (MODEL.md §5 check),
+#: Gear steps per contact time in the fits: the error on e is ~1e-8 there (docs/model.md §5 check),
 #: far below any measurement's, and each iteration costs 4x less than at the default 400.
 CALIBRATION_STEPS = 100
 

@@ -65,7 +65,7 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         "--material",
         choices=["limestone"],
         default="limestone",
-        help="parameter preset (MODEL.md section 7)",
+        help="parameter preset (docs/model.md §7)",
     )
     for name in PARAM_NAMES:
         parser.add_argument(

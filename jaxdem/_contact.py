@@ -11,7 +11,7 @@ Every branch is finite for every input, and so is its gradient: powers are taken
 `where`-guarded arguments (the double-`where` trick), because under `vmap` every branch of a
 `where`/`lax.cond` is evaluated and a NaN in an unused one would still poison gradients.
 
-Decisions taken where the paper is ambiguous (MODEL.md §2), each a named option of `ContactModel`:
+Decisions taken where the paper is ambiguous (docs/model.md §2), each a named option of `ContactModel`:
 
 - `yield_law="continuous"` (default): $F_{spring} = K h_Y^{3/2} + k_{pl}(h - h_Y)$ beyond yield.
   With eq. 11 as printed, eq. 13's $F = k_{pl}h$ is exactly half the Hertz force at $h_Y$ for every
@@ -449,7 +449,7 @@ def potential_energy(h: Array, history: ContactHistory, law: ContactLaw) -> Arra
     $U = F_{h0}(|a|^2/u - |a|/2) + P(|a|/8 - |a|^3/(2u^2))$ (the integral of eq. 10).
     Unloading branch: $U = U(h_A) + F_A(h-h_A) + \tfrac25 K(h-h_A)^{5/2}$.
     $-U$ is the work needed to climb out of the well; damping only removes energy, so once
-    $\tfrac12 m\dot h^2 + U < 0$ the particle is stuck for good (MODEL.md §3).
+    $\tfrac12 m\dot h^2 + U < 0$ the particle is stuck for good (docs/model.md §3).
     """
     sep = law.separation
     s = h - history.h_a

@@ -18,7 +18,7 @@ the coefficients for a force that depends on the velocity ($3/20$ in place of $3
 position-only forces).
 
 **Events.** A fixed-step multistep scheme loses its order where the right-hand side is not smooth
-(MODEL.md §4). With `locate_events=True` (the default), a step whose end has crossed a guard is
+(docs/model.md §4). With `locate_events=True` (the default), a step whose end has crossed a guard is
 replaced by a step to the crossing: the crossing fraction $\theta$ of the step is found by Newton
 iterations on the guard along the step's Taylor polynomial (differentiable: the last iterates carry
 the implicit derivative), the system jumps there, and the Nordsieck vector restarts from the new

@@ -1,4 +1,4 @@
-r"""One normal impact, end to end: parameters → force law → Gear → outcome (MODEL.md §3).
+r"""One normal impact, end to end: parameters → force law → Gear → outcome (docs/model.md §3).
 
 The particle starts at the edge of the attraction range, $h = a_{F0}$, approaching with
 $\dot h = v_0 > 0$, and the relative motion $m^{eff}\ddot h = -F(h, \dot h, \text{history})$ is
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any, NamedTuple
 
 import jax
@@ -38,6 +39,7 @@ from ._contact import (
     detachment_overlap,
     loading_escape_bound,
     loading_potential,
+    loading_spring,
     phase_forces,
     potential_energy,
     reachable_overlap,
@@ -71,6 +73,11 @@ def curve_potential(phase, h, memory: ContactHistory, law: ContactLaw, model: Co
     return jnp.where(loading, loading_potential(h, law, model), potential_energy(h, memory, law))
 
 
+def _positive(x):
+    """`x` where it is > 0, 1 elsewhere (a safe denominator)."""
+    return jnp.where(x > 0, x, jnp.ones_like(x))
+
+
 class ImpactArgs(NamedTuple):
     """The traced data of one impact in internal units: the law and the contact time step."""
 
@@ -95,7 +102,7 @@ class ImpactSystem:
       reference, which tests signs at step ends only;
     - `jump`: the next phase and history (at a turning point $h_U \leftarrow h$ and $h_A$ from
       eq. 9, and $s$ re-anchored), the state placed exactly on the crossing;
-    - `status`: detached or definitively stuck (MODEL.md §3);
+    - `status`: detached or definitively stuck (docs/model.md §3);
     - `step_size`: `steps_per_contact` steps per Hertz contact time in contact, as many per
       crossing time of the attraction range outside it;
     - `singular_time`: $s/|\dot h|$ in contact, where $s^{3/2}$ and $s^{1/4}$ are singular at 0;
@@ -245,10 +252,41 @@ class ImpactSystem:
         return jnp.where(well > 0, jnp.sqrt(jnp.where(well > 0, well, 1.0)), 0.0)
 
     def step_size(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
+        r"""The base step of a phase (internal units), from the time scales of its dynamics,
+        `steps_per_contact` steps per scale (docs/model.md §4):
+
+        - range: the crossing time of the attraction range, $|a_{F0}|/\max(|\dot h|, v_{well})$;
+        - loading and unloading: the Hertz contact time at the contact speed, $t_c$;
+        - yielding: the half period of the elastic-plastic spring, $\pi(m/k_{pl})^{1/2}$, and
+          the relaxation time of Tsuji damping at the largest overlap the phase can reach,
+          $m/(\alpha_d\sqrt{mK}\,h_{max}^{1/4})$ (times 3.2, the ratio of $t_c$ to it in a Hertz
+          impact at $\alpha_d = 1$), whichever is shorter. A soft yielding contact is much slower
+          than Hertz ($k_{pl} \ll K h^{1/2}$), and at large overlap the damping much faster.
+
+        Evaluated where a phase starts (after each event), so within a phase the step is fixed
+        but for the grading at its ends.
+        """
         law = args.law
+        n = self.steps_per_contact
         speed = jnp.maximum(jnp.maximum(jnp.abs(v), self.well_speed(memory, args)), 1e-30)
-        dt_range = law.separation / speed / self.steps_per_contact
-        return jnp.where(phase == RANGE, dt_range, args.dt_contact)
+        dt_range = law.separation / speed / n
+        if not self.model.plastic:
+            return jnp.where(phase == RANGE, dt_range, args.dt_contact)
+        # The largest overlap of the yielding phase: U_load is quadratic there (eq. 13).
+        h = s + memory.h_a
+        k_pl = law.plastic_stiffness
+        f = law.adhesion_force + loading_spring(h, law, self.model)
+        kinetic2 = law.mass * v**2  # 2 x kinetic energy
+        root = jnp.sqrt(f**2 + k_pl * kinetic2)
+        reach = jnp.where(f > 0, kinetic2 / _positive(root + f), (root - f) / k_pl)
+        h_max = jnp.maximum(h + reach, law.yield_overlap)
+        half_period = math.pi * jnp.sqrt(law.mass / k_pl)
+        damping = law.alpha_d * jnp.sqrt(law.mass * law.stiffness) * jnp.sqrt(jnp.sqrt(h_max))
+        relaxation = 3.2 * law.mass / _positive(damping)
+        dt_yield = jnp.minimum(half_period, jnp.where(damping > 0, relaxation, jnp.inf)) / n
+        return jnp.select(
+            [phase == RANGE, phase == YIELDING], [dt_range, dt_yield], args.dt_contact
+        )
 
     def singular_time(self, phase, s, v, memory: ContactHistory, args: ImpactArgs):
         # In contact the force has s^{3/2} and s^{1/4} terms, singular at s = 0.
@@ -375,7 +413,7 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     """One impact of scalar parameters; every output a float array (for `custom_vjp`)."""
     law, scales = scaled_law(contact_law(params))
     v = v0 / scales.velocity
-    # Hertz contact time in internal units (m = K = 1), MODEL.md §4.
+    # Hertz contact time in internal units (m = K = 1), docs/model.md §4.
     v_contact = jnp.sqrt(v**2 + jnp.abs(law.adhesion_force) * law.separation / law.mass)
     t_contact = HERTZ_TIME_FACTOR * (law.mass / law.stiffness) ** 0.4 * v_contact**-0.2
     dt_contact = t_contact / config.steps_per_contact
@@ -506,7 +544,7 @@ def impact(
       `vmap`; the outcome has the broadcast shape).
     - `v0`: approach velocity at the edge of the attraction range, > 0 (m/s).
     - `model`: `"elastic"` (Hertz, no yield) or `"elastic-plastic"` (Tomas' model, eqs. 9–13).
-    - `steps_per_contact`: Gear steps per Hertz contact time (MODEL.md §4).
+    - `steps_per_contact`: Gear steps per Hertz contact time (docs/model.md §4).
     - `trajectory`: also return the path (t, h, ḣ, F), e.g. for force–displacement loops.
     - `yield_law`, `damping_overlap`: the paper-as-printed options (see `jaxdem.ContactModel`).
     - `locate_events`: land Gear steps on phase boundaries and restart (default) or not.

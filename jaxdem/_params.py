@@ -84,7 +84,7 @@ _LIMESTONE = dict(
 
 
 def limestone(**overrides: ArrayLike) -> Params:
-    r"""The limestone preset of the paper (section "Numerical investigation"), MODEL.md §7.
+    r"""The limestone preset of the paper (section "Numerical investigation"), docs/model.md §7.
 
     From the paper: $F_{h0} = -2.64$ nN, $p_f = 300$ MPa, $\kappa_p = 0.153$, $\kappa_A = 5/6$,
     $R^{eff} = 0.3$ µm (two identical spheres), $\alpha_d = 0.2$.
@@ -92,7 +92,7 @@ def limestone(**overrides: ArrayLike) -> Params:
     **Assumed** (the paper does not give them; every one can be overridden):
     $E = 70$ GPa, $\nu = 0.3$, $\rho = 2710$ kg/m³ (calcite), $|a_{F0}| = 0.4$ nm.
 
-    Note (MODEL.md §7): with these numbers $F_{h0} = \pi R^{eff}\kappa_p p_f |a_{F0}|$ would need
+    Note (docs/model.md §7): with these numbers $F_{h0} = \pi R^{eff}\kappa_p p_f |a_{F0}|$ would need
     $|a_{F0}| \approx 0.06$ nm at $R^{eff} = 0.3$ µm, so the paper's $F_{h0}$ was probably taken
     for another size; jaxdem keeps the paper's values as printed.
 
@@ -192,7 +192,7 @@ def contact_velocity(params: Params, v0: ArrayLike) -> Array:
 def hertz_contact_time(params: Params, v0: ArrayLike) -> Array:
     r"""Hertz contact duration $t_c \approx 2.87\,(m_{eff}^2/(R^{eff} E_{eff}^2 v_c))^{1/5}$ (s).
 
-    $v_c$ is `contact_velocity`. Used to choose the Gear step (MODEL.md §4). Evaluated as
+    $v_c$ is `contact_velocity`. Used to choose the Gear step (docs/model.md §4). Evaluated as
     $2.87\,(16/9)^{1/5}(m^{eff}/K)^{2/5}v_c^{-1/5}$ (with $R E^2 = \tfrac{9}{16}K^2$), whose
     intermediate values stay representable in float32.
     """
@@ -207,7 +207,7 @@ HERTZ_TIME_FACTOR = 2.87 * (16.0 / 9.0) ** 0.2
 def restitution_from_damping(alpha_d: ArrayLike) -> Array:
     r"""Exact restitution of Hertz + Tsuji damping without adhesion (Antypov & Elliott 2011).
 
-    Inverse of $\alpha_d = -\sqrt5\,\ln e/\sqrt{\ln^2 e + \pi^2}$ (MODEL.md §5):
+    Inverse of $\alpha_d = -\sqrt5\,\ln e/\sqrt{\ln^2 e + \pi^2}$ (docs/model.md §5):
     $\ln e = -\pi\alpha_d/\sqrt{5 - \alpha_d^2}$, valid for $0 \le \alpha_d < \sqrt5$.
     """
     a = jnp.asarray(alpha_d)

@@ -38,7 +38,7 @@ once. Only the time stepping differs:
   a guard $s + |a_{F0}|$ checked at step ends would miss; the reference's exit guard
   (`jaxdem.ImpactSystem.leaving_range`) stays negative after the crossing.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
-  status after every step, and the *stuck* criterion of the impact (MODEL.md §3),
+  status after every step, and the *stuck* criterion of the impact (docs/model.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
   middle of a phase; so the reference adds $E$ as one more event guard in the phases where the
   criterion applies (unloading/reloading and the attraction range after the turn). $E$ only

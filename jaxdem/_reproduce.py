@@ -17,7 +17,7 @@ and returns the numbers. It imports matplotlib and tqdm lazily; the core never i
 module. Run it in float64 (`jax.config.update("jax_enable_x64", True)`, as the CLI does).
 
 **Ringing after sticking.** `jaxdem.impact` stops as soon as an impact is *definitively* stuck
-(MODEL.md §3), a few steps after the first turning point. The paper's Figs. 3 and 4 show the
+(docs/model.md §3), a few steps after the first turning point. The paper's Figs. 3 and 4 show the
 oscillations that follow. `ringing` integrates the same `ImpactSystem` with the stuck test
 switched off, for a fixed number of steps, so that the particle rings down to the adhesive
 equilibrium $K h_{eq}^{3/2} = |F_{h0}|$; it is used only for those figures, never for a
@@ -339,7 +339,7 @@ def _parameters_section(settings: Settings) -> tuple[str, dict]:
     lines = [
         "## Parameters",
         "",
-        "The limestone preset (`jaxdem.limestone()`, MODEL.md §7). The paper gives F_h0, p_f, "
+        "The limestone preset (`jaxdem.limestone()`, docs/model.md §7). The paper gives F_h0, p_f, "
         "κ_p, κ_A and R_eff; **E, ν, ρ and |a_F0| are not in the paper** and are assumed "
         "(calcite). Every result below depends on them, through the stiffness K, the mass and "
         "the well depth.",
@@ -585,7 +585,7 @@ def _impacts_section(
             else "**Differs:** at 2 m/min jaxdem detaches only for α_d = "
             f"{', '.join(f'{x:g}' for x in fast_detached) or 'none'}; the more damped impacts "
             "stick. 2 m/min is close to jaxdem's v_cs at 0.3 µm (Fig. 5), which rests on the "
-            "assumed E, ρ and |a_F0| (MODEL.md §7), none of which the paper gives; the paper's "
+            "assumed E, ρ and |a_F0| (docs/model.md §7), none of which the paper gives; the paper's "
             "statement needs v_cs(0.3 µm) below 2 m/min for every α_d, i.e. other values of "
             "these parameters."
         ),
@@ -615,7 +615,7 @@ def _impacts_section(
         'elastic-plastic adhesive behaviour"; in jaxdem, with no yield at these speeds, '
         "nothing dissipates energy then, so nothing can stick.",
         "",
-        "Decisions of MODEL.md §2 that shape these loops: the continuous yield law (eq. 13 as "
+        "Decisions of docs/model.md §2 that shape these loops: the continuous yield law (eq. 13 as "
         "printed would drop the force by 50 % at h_Y), and damping on the elastic overlap "
         "(h − h_A)^(1/4) (identical to eq. 7 while h_A = 0, i.e. in every case above).",
         "",
@@ -676,7 +676,7 @@ def _fig5_section(settings: Settings, out: pathlib.Path) -> tuple[str, dict]:
     ax.text(r_um[-1], V_FAST, " 2 m/min", fontsize=7, va="bottom", ha="right")
     ax.set_xlabel("effective radius $R^{eff}$ (µm)")
     ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
-    ax.set_title("Fig. 5 (dotted: energy estimate, MODEL.md §5)")
+    ax.set_title("Fig. 5 (dotted: energy estimate, docs/model.md §5)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     name = _save(fig, out, "fig5_critical_sticking_velocity.png")
@@ -749,8 +749,8 @@ def _fig5_section(settings: Settings, out: pathlib.Path) -> tuple[str, dict]:
         "trends, and jaxdem's absolute v_cs rest on the assumed E, ρ and |a_F0|. The elastic "
         f"v_cs lies {100 * above_est.min():.0f}–{100 * above_est.max():.0f} % above the energy "
         "estimate √((2W/m)(1−e²)/e²) (dotted), which ignores F_h0 acting during contact "
-        "(MODEL.md §5). The elastic-plastic curves depend on the decision to damp the elastic "
-        "overlap (h − h_A)^(1/4): MODEL.md §2 records that the printed h^(1/4) moves v_cs at "
+        "(docs/model.md §5). The elastic-plastic curves depend on the decision to damp the elastic "
+        "overlap (h − h_A)^(1/4): docs/model.md §2 records that the printed h^(1/4) moves v_cs at "
         "0.1 µm, α_d = 0.2 by a factor of about 5.",
         "",
     ]
@@ -824,7 +824,7 @@ def _xi_section(settings: Settings, out: pathlib.Path, batch: Batch) -> tuple[st
         ),
         "",
         "**Why it agrees:** the damping factor is applied with the reduced mass, "
-        "F_diss = α_d √(m_eff K) h^(1/4) ḣ (MODEL.md §1): the convention under which the "
+        "F_diss = α_d √(m_eff K) h^(1/4) ḣ (docs/model.md §1): the convention under which the "
         "paper's α_d give its ξ. The inverse of a rounded ξ differs from the paper's α_d by "
         f"up to {float(np.max(np.abs(alpha_exact - a))):.3f}: the table is only as precise as "
         "its two digits.",
@@ -970,7 +970,7 @@ def reproduce(out_dir: str | os.PathLike, smoke: bool = False, progress: bool = 
         f"({os.cpu_count()} CPU cores visible), Python {platform.python_version()}.",
         f"- Wall time {wall:.1f} s ({timing}; compilation included). 1-minute load average "
         f"{load0:.2f} at the start, {load1:.2f} at the end (the machine may be shared).",
-        "- Physics decisions: MODEL.md (continuous yield law and damping on the elastic "
+        "- Physics decisions: docs/model.md (continuous yield law and damping on the elastic "
         "overlap by default, §2; assumed parameters, §7).",
         "",
     ]

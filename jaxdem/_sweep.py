@@ -7,7 +7,7 @@ arrays with `vmap`; this module adds
   parameters, computed in fixed-size chunks (one compiled function reused for every chunk);
 - `critical_sticking_velocity`, the velocity $v_{cs}$ that separates sticking (below) from
   detachment (above), by a lockstep bisection in $\ln v_0$ over every lane at once;
-- `sticking_velocity_estimate`, the energy estimate of MODEL.md §5, and `scale_adhesion`, the
+- `sticking_velocity_estimate`, the energy estimate of docs/model.md §5, and `scale_adhesion`, the
   option $F_{h0} \propto R^{eff}$;
 - chunked, resumable runs sharded over all devices (`jaxdem._chunks`): a 1-D
   `jax.sharding.Mesh` over `jax.devices()` with the batch axis split across it, so the same call
@@ -148,7 +148,7 @@ def scale_adhesion(params: Params, adhesion_scaling: str = "fixed", r_ref: float
 
 
 def sticking_velocity_estimate(params: Params) -> Array:
-    r"""The energy estimate of $v_{cs}$ for the elastic model (MODEL.md §5), m/s:
+    r"""The energy estimate of $v_{cs}$ for the elastic model (docs/model.md §5), m/s:
 
     $$v_{cs} \approx \sqrt{\frac{2W}{m^{eff}}\,\frac{1-e^2}{e^2}},\qquad W = \tfrac12|F_{h0}||a_{F0}|,$$
 

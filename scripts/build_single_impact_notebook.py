@@ -21,7 +21,7 @@ the surfaces touch.
 We follow one impact that detaches, one that sticks, the energy balance of both, the
 velocity that separates them, and the difference between the elastic and elastic-plastic
 models. Parameters: the limestone preset (`jaxdem.limestone()`); $E$, $\\nu$, $\\rho$ and
-$|a_{F0}|$ are *assumed* (MODEL.md §7).
+$|a_{F0}|$ are *assumed* (docs/model.md §7).
 
 Set `JAXDEM_SMOKE=1` for a quick run (coarser grids).""",
     ),
@@ -88,7 +88,7 @@ assert bool(fast.detached)""",
 The slow particle arrives with little more than the energy the well gave it. After the first
 turning point its mechanical energy $\\tfrac12 m\\dot h^2 + U(h)$ is already negative: it can
 never climb out again (damping only removes energy), and `jaxdem.impact` stops there with
-status *stuck* (MODEL.md §3). It would go on oscillating about the adhesive equilibrium
+status *stuck* (docs/model.md §3). It would go on oscillating about the adhesive equilibrium
 $K h_{eq}^{3/2} = |F_{h0}|$ (see `jaxdem reproduce`, Fig. 3).""",
     ),
     (
@@ -195,7 +195,7 @@ for ax, v0 in zip(axes, v_small, strict=True):
 - Whether particles stick is an energy question: the well $|F_{h0}||a_{F0}|/2$ against what
   damping and plasticity take. The velocity that separates the two is Fig. 5 of the paper
   (`notebooks/critical_sticking_velocity.ipynb`).
-- The absolute numbers rest on the assumed $E$, $\\nu$, $\\rho$, $|a_{F0}|$ (MODEL.md §7).
+- The absolute numbers rest on the assumed $E$, $\\nu$, $\\rho$, $|a_{F0}|$ (docs/model.md §7).
   `jaxdem reproduce --out DIR` regenerates all of the paper's figures with a report.""",
     ),
 ]

@@ -71,7 +71,7 @@ for i, a in enumerate(ALPHAS):
     ax.loglog(RADII * 1e6, vcs["elastic"].estimate[i], ":", color=f"C{i}", lw=0.8)
 ax.set_xlabel("effective radius $R^{eff}$ (µm)")
 ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
-ax.set_title("Fig. 5 (dotted: energy estimate, MODEL.md §5)")
+ax.set_title("Fig. 5 (dotted: energy estimate, docs/model.md §5)")
 ax.grid(True, which="both", alpha=0.3)
 ax.legend(fontsize=7, ncol=2)
 fig.savefig("critical_sticking_velocity.png", dpi=150)""",

@@ -2,7 +2,7 @@
 
 Elastic (straight lines, v_cs ~ R_eff^{-3/2} with F_h0 fixed) and elastic-plastic (curves) for
 alpha_d = 0.2, 0.3, 0.4, 0.5, limestone preset, v_cs to a relative tolerance of 1e-3; the energy
-estimate of MODEL.md section 5 is drawn thin and dotted.
+estimate of docs/model.md §5 is drawn thin and dotted.
 
     python scripts/fig5.py                          # 64 radii -> fig5.png, fig5.npz
     python scripts/fig5.py --radii 32 --out f.png --adhesion-scaling proportional

@@ -1,6 +1,6 @@
 """Shared tolerances, grids and an independent numpy transcription of the paper's force law.
 
-The numpy functions below are written from the paper (eqs. 3-13) and MODEL.md, not from
+The numpy functions below are written from the paper (eqs. 3-13) and docs/model.md, not from
 jaxdem's code, so tests can check jaxdem against them.
 """
 

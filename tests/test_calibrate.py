@@ -1,6 +1,5 @@
 """Gradients of the outcome, and the inverse problems: alpha_d from e, and a curve fit."""
 
-import json
 import math
 
 import jax
@@ -156,13 +155,40 @@ def test_curve_fit_uncertainty_covers_the_truth_with_1_percent_noise(curve):
 
 def test_calibrate_cli(capsys):
     # Elastic-plastic at 5 m/s: plastic work caps e near 0.3 even without damping, so 0.9 is
-    # out of reach, and the fit must say so (exit status 1, "converged": false).
+    # out of reach. The command refuses it before optimising (exit status 2, one line on stderr)
+    # with the reachable range and what would reach the target.
     code = main(["calibrate", "--target-restitution", "0.9", "--v0", "5", "--json"])
     out, err = capsys.readouterr()
-    result = json.loads(out)
-    for key in ["alpha_d", "restitution", "iterations", "loss", "params", "converged"]:
-        assert key in result
-    assert code == 1 and result["converged"] is False and result["restitution"] < 0.5
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "not reachable" in err and "--model elastic" in err and "e in [" in err
+    e_max = float(
+        jaxdem.impact(jaxdem.limestone(alpha_d=0.0), 5.0, steps_per_contact=100).restitution
+    )
+    assert f"{e_max:.4g}]" in err
     code = main(["calibrate", "--target-restitution", "1.5"])
     out, err = capsys.readouterr()
     assert code == 2 and "target-restitution" in err and len(err.strip().splitlines()) == 1
+
+
+def test_unreachable_target_is_refused_with_the_reachable_range():
+    """Without adhesion e(alpha_d) is Antypov & Elliott's, so the reachable range over
+    [0, ALPHA_MAX] is [e(ALPHA_MAX), 1]: a target below it is refused without optimising (the
+    closest the model comes is reported), and the other targets of the same call are fitted.
+    (Same shape and settings as the exact-inverse test: the compiled fit is reused.)"""
+    from jaxdem._calibrate import ALPHA_MAX
+
+    p = jaxdem.limestone(adhesion_force=0.0)
+    e_min = float(jaxdem.restitution_from_damping(ALPHA_MAX))
+    targets = TARGETS.copy()
+    targets[0] = 0.5 * e_min
+    fit = jaxdem.calibrate_damping(targets, p, v0=1.0, model="elastic")
+    reachable, converged = np.asarray(fit.reachable), np.asarray(fit.converged)
+    assert not reachable[0] and np.all(reachable[1:])
+    assert not converged[0] and np.all(converged[1:])
+    # (e to ~1e-8 at the calibration's 100 steps per contact time, CALIBRATION_STEPS)
+    np.testing.assert_allclose(np.asarray(fit.restitution_min), e_min, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(np.asarray(fit.restitution_max), 1.0, rtol=0, atol=1e-8)
+    assert int(fit.iterations[0]) == 0 and float(fit.alpha_d[0]) == ALPHA_MAX
+    assert float(fit.restitution[0]) == pytest.approx(e_min, abs=1e-8)
+    exact = np.asarray(jaxdem.damping_from_restitution(targets[1:]))
+    np.testing.assert_allclose(np.asarray(fit.alpha_d)[1:], exact, atol=1e-4)

@@ -57,7 +57,7 @@ def test_hertz_stiffness_and_yield_overlap_match_eqs_4_5_11():
 
 
 def test_printed_yield_law_halves_the_force_at_yield():
-    """MODEL.md §2: with eq. 11, eq. 13's k_pl h_Y is exactly half the Hertz force at h_Y."""
+    """docs/model.md §2: with eq. 11, eq. 13's k_pl h_Y is exactly half the Hertz force at h_Y."""
     p = random_params(0)
     law = jaxdem.contact_law(p)
     h_y = law.yield_overlap

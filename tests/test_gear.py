@@ -97,7 +97,7 @@ def test_gear_converges_at_order_at_least_4_on_a_smooth_case():
 
 
 def test_without_event_landing_the_order_collapses():
-    """MODEL.md §4: stepping through the non-smooth contact onset costs the scheme its order."""
+    """docs/model.md §4: stepping through the non-smooth contact onset costs the scheme its order."""
     steps = np.array([20, 40, 80, 160])
     e, status = jax.vmap(_restitution_plain)(jnp.asarray(T_CONTACT / steps))
     err = np.abs(np.asarray(e) - EXACT_E)

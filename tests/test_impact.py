@@ -427,3 +427,37 @@ def test_range_exit_guard_vanishes_at_the_edge_and_stays_negative_beyond():
     # Before the first turning point (approach) it is the plain distance to the edge.
     fresh = jaxdem.ContactHistory.fresh(s)
     np.testing.assert_allclose(guard(s, speed, fresh), s + sep, rtol=1e-14, atol=1e-15 * sep)
+
+
+# ---------------------------------------------------------------------------------------------
+# Every impact decided, and marked where it leaves the laws' small-strain range (issue 10).
+
+
+def test_soft_yielding_contacts_are_decided_and_marked():
+    """p_f = 0.3 MPa, 30 m/s: the elastic-plastic spring is so soft that the contact lasts
+    hundreds of Hertz contact times. The step follows k_pl (ImpactSystem.step_size), so every
+    damping level is decided well inside the step budget, with a closed energy balance, and
+    the overlap, several radii deep, is marked outside the small-strain range."""
+    p = jaxdem.limestone(r_eff=1e-5, yield_strength=3e5, alpha_d=np.array([0.0, 0.2, 1.0]))
+    out = jaxdem.impact(p, 30.0, "elastic-plastic")
+    status = np.asarray(out.status)
+    assert np.all(status > 0) and status[0] == jaxdem.DETACHED, status
+    assert np.all(np.asarray(out.n_steps) < 10_000)
+    m = np.asarray(jaxdem.effective_mass(p))
+    parts = np.asarray(out.energy_final + out.energy_damping + out.energy_plastic)
+    np.testing.assert_allclose(parts, 0.5 * m * 30.0**2, rtol=1e-7)
+    ratio = np.asarray(out.max_overlap) / 1e-5
+    assert np.array_equal(np.asarray(out.valid), ratio <= jaxdem.contact.SMALL_STRAIN_LIMIT)
+    assert not bool(out.valid[0]) and ratio[0] > 1
+
+
+def test_cli_warns_when_an_impact_leaves_the_small_strain_range(capsys):
+    """At 1000 m/s the elastic overlap approaches R_eff (Hertz is a small-strain law): the
+    result is still printed, marked valid = false, and stderr says so."""
+    code, out, err = _cli(capsys, "impact", "--v0", "1000", "--model", "elastic", "--json")
+    result = json.loads(out)
+    assert code == 0 and result["valid"] is False and result["status"] == "detached"
+    assert result["max_overlap"] / result["params"]["r_eff"] > 0.5
+    assert "warning" in err and "small-strain" in err and len(err.strip().splitlines()) == 1
+    code, out, err = _cli(capsys, "impact", "--v0", "1", "--model", "elastic")
+    assert code == 0 and "small strain       yes" in out and err == ""

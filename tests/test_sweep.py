@@ -1,7 +1,7 @@
 """Sweeps and the critical sticking velocity (paper Fig. 5): the physics it must show.
 
 Expected values come from physics: the scaling $v_{cs} \\propto R^{-3/2}$ (fixed $F_{h0}$) and
-$R^{-1}$ ($F_{h0} \\propto R$), the energy estimate of MODEL.md §5, the exact Hertz–Tsuji
+$R^{-1}$ ($F_{h0} \\propto R$), the energy estimate of docs/model.md §5, the exact Hertz–Tsuji
 restitution, and an independent scipy solve of the elastic law. Expensive results are shared
 through module-scoped fixtures; every `critical_sticking_velocity` call on the 20-lane grid
 reuses one compiled function per model.
@@ -50,7 +50,7 @@ def grid_params(**overrides):
 
 
 def energy_estimate(r_eff, alpha_d, adhesion_force=-2.64e-9):
-    """MODEL.md §5 from the numbers: v = sqrt((2W/m)(1 - e^2)/e^2), W = |F_h0||a_F0|/2."""
+    """docs/model.md §5 from the numbers: v = sqrt((2W/m)(1 - e^2)/e^2), W = |F_h0||a_F0|/2."""
     m = 4.0 * 4.0 / 3.0 * math.pi * 2710.0 * r_eff**3  # two identical spheres, m_eff = m/2
     e = np.asarray(jaxdem.restitution_from_damping(alpha_d))
     w = 0.5 * abs(adhesion_force) * 0.4e-9
@@ -410,7 +410,7 @@ def _jaxdem(*argv, **kw):
 
 
 @pytest.mark.parametrize("command", ["sweep", "vcs"])
-def test_killed_run_resumes_from_its_chunks(tmp_path, command):
+def test_killed_run_resumes_from_its_chunks(tmp_path, command, cli):
     import signal
     import time
 
@@ -441,7 +441,5 @@ def test_killed_run_resumes_from_its_chunks(tmp_path, command):
     assert "resuming" in err and f"{done} of" in err
     assert not partial.exists()
 
-    fresh = _jaxdem(*argv, "--out", str(whole))
-    _, err = fresh.communicate(timeout=600)
-    assert fresh.returncode == 0 and "resuming" not in err, err
+    assert _cli.main([*argv, "--out", str(whole)]) == 0  # uninterrupted, in this process
     assert killed.read_bytes() == whole.read_bytes()
