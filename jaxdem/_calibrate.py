@@ -26,9 +26,9 @@ import numpy as np
 import optax
 from jax import lax
 
-from ._contact import ContactModel
 from ._impact import DETACHED, ImpactConfig, _common_dtype
 from ._impact import _solve as _solve_impact
+from ._model import ContactModel, resolve_model
 from ._params import Params, check_params, check_velocity, limestone
 
 Array = jax.Array
@@ -63,9 +63,9 @@ class Sensitivity(NamedTuple):
 _solve = jax.jit(_solve_impact, static_argnums=0)
 
 
-def _config(model: str, steps_per_contact: int, **options: Any) -> ImpactConfig:
+def _config(model: str | ContactModel, steps_per_contact: int, **options: Any) -> ImpactConfig:
     return ImpactConfig(
-        model=ContactModel.named(model, **options),
+        model=resolve_model(model, **options),
         steps_per_contact=steps_per_contact,
         autodiff="forward",
     )
@@ -334,6 +334,9 @@ def calibrate_damping(
     p = Params(*(jnp.broadcast_to(jnp.asarray(x, dtype), (n,)) for x in params))
     p = p._replace(alpha_d=jnp.full((n,), alpha_d0, dtype))
     e_max, e_min = restitution_range(p, flat_v, model, steps_per_contact=steps_per_contact)
+    # An impact left undecided at ALPHA_MAX (a law that never separates when so damped) gives no
+    # lower end: then only e(0) bounds the range (a target below reach ends not converged).
+    e_min = jnp.where(jnp.isnan(e_min), 0.0, e_min)
     reachable = (flat_t <= e_max + tol_restitution) & (flat_t >= e_min - tol_restitution)
     nearest_alpha = jnp.where(flat_t > e_max, 0.0, ALPHA_MAX).astype(dtype)
     nearest_e = jnp.where(flat_t > e_max, e_max, e_min)
@@ -536,7 +539,7 @@ def critical_velocity_sensitivity(
     error of order `rtol`). Scalar `params`. `smooth` is False (and the gradient NaN) where
     $v_{cs}$ was not found cleanly (non-monotone classification, out of range, undecided).
     """
-    from ._sweep import critical_sticking_velocity
+    from ._vcs import critical_sticking_velocity
 
     cv = critical_sticking_velocity(params, model, rtol=rtol)
     upper = float(np.asarray(cv.upper))

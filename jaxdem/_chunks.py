@@ -61,6 +61,15 @@ def to_host(x: Array) -> np.ndarray:
     return np.asarray(multihost_utils.process_allgather(x, tiled=True))
 
 
+def flat_inputs(leaves: Sequence[Any]) -> tuple[list[np.ndarray], tuple]:
+    """Host float copies of `leaves` (e.g. every field of a `Params` and v0), broadcast
+    together and flattened to lanes, and their broadcast shape."""
+    dtype = jax.dtypes.canonicalize_dtype(np.float64)
+    arrays = [np.asarray(x, dtype=dtype) for x in leaves]
+    shape = np.broadcast_shapes(*(x.shape for x in arrays))
+    return [np.broadcast_to(x, shape).reshape(-1) for x in arrays], shape
+
+
 def pad(x: np.ndarray, size: int) -> np.ndarray:
     """Pad axis 0 to `size` by repeating the last row (a valid lane, discarded afterwards)."""
     if len(x) == size:
@@ -88,7 +97,7 @@ def progress_bar(total: int, enabled: bool, desc: str, initial: int = 0):
 
 def fingerprint(flat: Sequence[np.ndarray], settings: Any) -> str:
     """A SHA-256 of every input value and the static settings (their `repr`)."""
-    from . import __version__
+    from ._version import __version__
 
     digest = hashlib.sha256()
     digest.update(f"jaxdem {__version__}\n{settings!r}\n".encode())

@@ -7,154 +7,26 @@ input is refused with one line on stderr and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
-import math
-import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ._params import PARAM_NAMES, UNITS
-
-EXIT_USAGE = 2
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage dump) that reads `-2.64e-9` as a number."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
-
-    def error(self, message: str):  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
-class UserError(Exception):
-    """A bad input: printed as one line, exit status 2."""
-
-
-# ----------------------------------------------------------------------------------------------
-# Shared parameter flags.
-
-_FLAGS = {
-    "youngs_modulus": "Young's modulus E",
-    "poisson_ratio": "Poisson ratio nu",
-    "density": "density rho",
-    "r_eff": "effective radius R_eff = R1 R2/(R1+R2)",
-    "mass_factor": "m_eff / (4/3 pi rho R_eff^3): 4 equal spheres, 1 sphere on a wall",
-    "adhesion_force": "adhesion force F_h0 (<= 0)",
-    "separation": "separation range |a_F0| (> 0)",
-    "yield_strength": "micro-yield strength p_f",
-    "kappa_p": "plastic repulsion coefficient kappa_p",
-    "kappa_a": "elastic-plastic area coefficient kappa_A",
-    "alpha_d": "Tsuji damping factor alpha_d",
-}
-
-
-def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
-
-
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """The material, parameter and model flags shared by the subcommands (SI units)."""
-    parser.add_argument(
-        "--material",
-        choices=["limestone"],
-        default="limestone",
-        help="parameter preset (docs/model.md §7)",
-    )
-    for name in PARAM_NAMES:
-        parser.add_argument(
-            f"--{name.replace('_', '-')}",
-            type=_float,
-            default=None,
-            metavar="X",
-            help=f"{_FLAGS[name]} ({UNITS[name]})",
-        )
-    parser.add_argument(
-        "--model",
-        choices=["elastic", "elastic-plastic"],
-        default="elastic-plastic",
-        help="contact model (default elastic-plastic)",
-    )
-    parser.add_argument(
-        "--yield-law",
-        choices=["continuous", "printed"],
-        default="continuous",
-        help="force beyond yield: continuous (default) or eq. 13 as printed",
-    )
-    parser.add_argument(
-        "--damping-overlap",
-        choices=["elastic", "total"],
-        default="elastic",
-        help="damping on the elastic overlap (default) or on h (eq. 7 printed)",
-    )
-    parser.add_argument(
-        "--steps-per-contact",
-        type=int,
-        default=None,
-        metavar="N",
-        help="Gear steps per Hertz contact time",
-    )
-
-
-def params_from_args(args: argparse.Namespace):
-    """The `Params` of the preset with every flag given on the command line overriding it."""
-    from ._params import limestone
-
-    overrides = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n) is not None}
-    return limestone(**overrides)
-
-
-def model_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The keyword arguments of `impact` that the model flags set."""
-    from ._impact import DEFAULT_STEPS_PER_CONTACT
-
-    steps = (
-        args.steps_per_contact
-        if args.steps_per_contact is not None
-        else (DEFAULT_STEPS_PER_CONTACT)
-    )
-    return dict(
-        model=args.model,
-        yield_law=args.yield_law,
-        damping_overlap=args.damping_overlap,
-        steps_per_contact=steps,
-    )
-
-
-def params_dict(params) -> dict[str, float]:
-    return {n: float(getattr(params, n)) for n in PARAM_NAMES}
-
-
-def json_number(x: Any) -> Any:
-    """JSON has no NaN or inf: they become null."""
-    if isinstance(x, bool):
-        return x
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def print_json(obj: dict[str, Any]) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
-
-
-def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float) -> None:
-    """One line on stderr when impacts left the small-strain range of the laws (the results
-    are still written; they are marked `valid = false`)."""
-    from ._contact import SMALL_STRAIN_LIMIT
-
-    what = "the impact" if n_total == 1 else f"{n_invalid} of {n_total} impacts"
-    sys.stderr.write(
-        f"jaxdem {command}: warning: {what} left the small-strain range of the contact law "
-        f"(h_max/R_eff up to {worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g}); results are marked "
-        "valid = false (docs/model.md §3)\n"
-    )
-
+from ._cli_common import (
+    EXIT_USAGE,
+    UserError,
+    _float,
+    _Parser,
+    add_model_arguments,
+    contact_model,
+    json_number,
+    model_options,
+    params_dict,
+    params_from_args,
+    print_json,
+    warn_invalid,
+)
+from ._cli_reproduce import add_reproduce
+from ._cli_sweep import add_sweep, add_vcs
 
 # ----------------------------------------------------------------------------------------------
 # jaxdem impact
@@ -292,20 +164,17 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     if not 0 < args.target_restitution < 1:
         raise UserError(f"--target-restitution must be in (0, 1), got {args.target_restitution:g}")
     options = model_options(args)
-    for key in ("yield_law", "damping_overlap"):
-        if options[key] != ("continuous" if key == "yield_law" else "elastic"):
-            raise UserError(f"calibrate supports the default --{key.replace('_', '-')} only")
-        options.pop(key)
+    model = contact_model(args)
     fit = calibrate_damping(
         args.target_restitution,
         params,
         args.v0,
-        options["model"],
+        model,
         alpha_d0=args.alpha_d0,
         steps_per_contact=options["steps_per_contact"],
     )
     if not bool(fit.reachable):
-        raise UserError(_unreachable_message(args, params, options, fit))
+        raise UserError(_unreachable_message(args, params, model, options, fit))
     result = {
         "alpha_d": json_number(fit.alpha_d),
         "restitution": json_number(fit.restitution),
@@ -326,7 +195,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     return 0 if result["converged"] else 1
 
 
-def _unreachable_message(args: argparse.Namespace, params, options: dict[str, Any], fit) -> str:
+def _unreachable_message(args: argparse.Namespace, params, model, options: dict, fit) -> str:
     """Why a calibration target is out of reach, and what would reach it (the largest e,
     at alpha_d = 0, of the elastic model, without adhesion, and at 10x and 0.1x v0)."""
     import numpy as np
@@ -334,9 +203,9 @@ def _unreachable_message(args: argparse.Namespace, params, options: dict[str, An
     from ._calibrate import ALPHA_MAX
     from ._impact import impact
 
-    target, model, steps = args.target_restitution, options["model"], options["steps_per_contact"]
+    target, steps = args.target_restitution, options["steps_per_contact"]
     e_max, e_min = float(fit.restitution_max), float(fit.restitution_min)
-    where = f"at v0 = {args.v0:g} m/s the {model} model gives e in [{e_min:.4g}, {e_max:.4g}]"
+    where = f"at v0 = {args.v0:g} m/s the {model.name} model gives e in [{e_min:.4g}, {e_max:.4g}]"
     where += f" for alpha_d in [0, {ALPHA_MAX:g}]"
     if target < e_min:
         return (
@@ -356,10 +225,10 @@ def _unreachable_message(args: argparse.Namespace, params, options: dict[str, An
     kw = dict(steps_per_contact=steps, autodiff="forward")
     e = np.asarray(impact(stacked, v0, model, **kw).restitution)
     tried = [(label, float(x)) for (label, _, _), x in zip(alternatives, e, strict=True)]
-    if model != "elastic":
+    if model.name == "elastic-plastic":
         e_el = float(impact(undamped, args.v0, "elastic", **kw).restitution)
         tried.insert(0, ("with --model elastic (no plastic loss)", e_el))
-    losses = "adhesive" if model == "elastic" else "plastic and adhesive"
+    losses = "plastic and adhesive" if model.name == "elastic-plastic" else "adhesive"
     reach = [f"{label} (e <= {x:.4g})" for label, x in tried if x >= target]
     miss = [f"{label} (e <= {x:.4g})" for label, x in tried if not x >= target]
     advice = f"it would reach {target:g} " + " or ".join(reach) if reach else ""
@@ -374,19 +243,19 @@ def _unreachable_message(args: argparse.Namespace, params, options: dict[str, An
 # ----------------------------------------------------------------------------------------------
 
 #: Subcommands: each adds its parser with `add(subparsers)` and sets `run`.
-COMMANDS: list[Callable[[Any], None]] = [_add_impact, _add_calibrate]
+COMMANDS: list[Callable[[Any], None]] = [
+    _add_impact,
+    add_sweep,
+    add_vcs,
+    _add_calibrate,
+    add_reproduce,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ._version import __version__
+
     parser = _Parser(prog="jaxdem", description=__doc__.splitlines()[0])
-    from . import __version__
-    from ._cli_reproduce import add_reproduce
-    from ._cli_sweep import add_sweep, add_vcs
-
-    for add in (add_sweep, add_vcs, add_reproduce):
-        if add not in COMMANDS:
-            COMMANDS.append(add)
-
     parser.add_argument("--version", action="version", version=f"jaxdem {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in COMMANDS:

@@ -30,7 +30,7 @@ def add_reproduce(sub) -> None:
 def _run_reproduce(args: argparse.Namespace) -> int:
     import pathlib
 
-    from ._cli import UserError
+    from ._cli_common import UserError
     from ._reproduce import reproduce
 
     out = pathlib.Path(args.out)

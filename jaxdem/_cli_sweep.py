@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from ._cli import (
+from ._cli_common import (
     UserError,
     _float,
     add_model_arguments,
@@ -32,7 +32,7 @@ _RANGE_HELP = (
 
 
 def _range(text: str):
-    from ._sweep import parse_range
+    from ._grids import parse_range
 
     try:
         return parse_range(text)
@@ -132,8 +132,9 @@ def add_sweep(sub) -> None:
 def _run_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ._grids import grid
     from ._impact import DETACHED, STUCK, UNDECIDED
-    from ._sweep import grid, sweep
+    from ._sweep import sweep
 
     _check_chunk(args)
     if not args.out:
@@ -236,7 +237,8 @@ def _run_vcs(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ._contact import SMALL_STRAIN_LIMIT
-    from ._sweep import VCS_STEPS_PER_CONTACT, critical_sticking_velocity, grid, vcs_status_name
+    from ._grids import grid
+    from ._vcs import VCS_STEPS_PER_CONTACT, critical_sticking_velocity, vcs_status_name
 
     _check_chunk(args)
     if not 0 < args.rtol < 1:
@@ -272,7 +274,7 @@ def _run_vcs(args: argparse.Namespace) -> int:
     alpha = np.broadcast_to(np.asarray(params.alpha_d, dtype=float), np.shape(res.v_cs))
     force = np.asarray(params.adhesion_force, dtype=float)
     if args.adhesion_scaling == "proportional":
-        from ._sweep import R_REF
+        from ._params import R_REF
 
         force = force * r_eff / R_REF
     result = {

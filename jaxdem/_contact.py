@@ -11,7 +11,8 @@ Every branch is finite for every input, and so is its gradient: powers are taken
 `where`-guarded arguments (the double-`where` trick), because under `vmap` every branch of a
 `where`/`lax.cond` is evaluated and a NaN in an unused one would still poison gradients.
 
-Decisions taken where the paper is ambiguous (docs/model.md §2), each a named option of `ContactModel`:
+Decisions taken where the paper is ambiguous (docs/model.md §2), each a named option of
+`jaxdem.TomasModel` (the contact model of this law, `jaxdem._tomas`):
 
 - `yield_law="continuous"` (default): $F_{spring} = K h_Y^{3/2} + k_{pl}(h - h_Y)$ beyond yield.
   With eq. 11 as printed, eq. 13's $F = k_{pl}h$ is exactly half the Hertz force at $h_Y$ for every
@@ -24,12 +25,12 @@ Decisions taken where the paper is ambiguous (docs/model.md §2), each a named o
 
 from __future__ import annotations
 
-import dataclasses
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from ._model import Scales
 from ._params import (
     Params,
     adhesion_limit_slope,
@@ -38,6 +39,9 @@ from ._params import (
     plastic_stiffness,
     yield_overlap,
 )
+
+if TYPE_CHECKING:
+    from ._tomas import TomasModel
 
 Array = jax.Array
 
@@ -58,41 +62,6 @@ SMALL_STRAIN_LIMIT = 0.1
 
 YIELD_LAWS = ("continuous", "printed")
 DAMPING_OVERLAPS = ("elastic", "total")
-MODELS = ("elastic", "elastic-plastic")
-
-
-@dataclasses.dataclass(frozen=True)
-class ContactModel:
-    """Static choice of contact model (hashable: it is a `jit` static argument).
-
-    - `plastic`: `False` for the paper's *elastic* model (no yield, $h_Y = \\infty$, $h_A = 0$),
-      `True` for the *elastic-plastic* model (Tomas).
-    - `yield_law`: `"continuous"` (default) or `"printed"` (eq. 13 literally; see module doc).
-    - `damping_overlap`: `"elastic"` (default) or `"total"` (eq. 7 literally; see module doc).
-    """
-
-    plastic: bool = True
-    yield_law: str = "continuous"
-    damping_overlap: str = "elastic"
-
-    def __post_init__(self) -> None:
-        if self.yield_law not in YIELD_LAWS:
-            raise ValueError(f"yield_law must be one of {YIELD_LAWS}, got {self.yield_law!r}")
-        if self.damping_overlap not in DAMPING_OVERLAPS:
-            raise ValueError(
-                f"damping_overlap must be one of {DAMPING_OVERLAPS}, got {self.damping_overlap!r}"
-            )
-
-    @classmethod
-    def named(cls, model: str, **options: str) -> ContactModel:
-        """`ContactModel.named("elastic" | "elastic-plastic", yield_law=..., damping_overlap=...)`."""
-        if model not in MODELS:
-            raise ValueError(f"model must be one of {MODELS}, got {model!r}")
-        return cls(plastic=(model == "elastic-plastic"), **options)
-
-    @property
-    def name(self) -> str:
-        return MODELS[int(self.plastic)]
 
 
 class ContactLaw(NamedTuple):
@@ -129,23 +98,6 @@ class ContactHistory(NamedTuple):
         """No contact yet: $h_U = h_A = 0$, not yielded."""
         zero = jnp.zeros_like(like)
         return cls(zero, zero, jnp.zeros(jnp.shape(like), dtype=bool))
-
-
-class Scales(NamedTuple):
-    """SI value of the internal units: length $|a_{F0}|$, force $K|a_{F0}|^{3/2}$, time, mass."""
-
-    length: Array
-    force: Array
-    time: Array
-    mass: Array
-
-    @property
-    def velocity(self) -> Array:
-        return self.length / self.time
-
-    @property
-    def energy(self) -> Array:
-        return self.force * self.length
 
 
 def contact_law(params: Params) -> ContactLaw:
@@ -224,7 +176,7 @@ def hertz_force(h: Array, stiffness: Array) -> Array:
 def tsuji_damping(overlap: Array, hdot: Array, alpha_d: Array, mass: Array, stiffness: Array):
     r"""Tsuji dissipation $F_{diss} = \alpha_d\sqrt{m^{eff}K}\,h^{1/4}\dot h$ (eqs. 6–7; N).
 
-    `overlap` is the elastic overlap the damping acts on (see `ContactModel.damping_overlap`);
+    `overlap` is the elastic overlap the damping acts on (see `TomasModel.damping_overlap`);
     zero for `overlap <= 0`. $\dot h > 0$ is approach, so the force opposes the motion.
     """
     return alpha_d * jnp.sqrt(mass * stiffness) * _positive_power(overlap, 0.25) * hdot
@@ -288,7 +240,7 @@ def elastic_plastic_force(h: Array, plastic_stiffness: Array) -> Array:
     return plastic_stiffness * h
 
 
-def loading_spring(h: Array, law: ContactLaw, model: ContactModel) -> Array:
+def loading_spring(h: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""Spring force on the first-loading curve, eq. 12 (N).
 
     $K h^{3/2}$ up to $h_Y$ (eq. 3); beyond it (elastic-plastic model only) the continuous law
@@ -306,7 +258,7 @@ def loading_spring(h: Array, law: ContactLaw, model: ContactModel) -> Array:
     return jnp.where(h > h_y, plastic, elastic)
 
 
-def detachment_overlap(h_u: Array, law: ContactLaw, model: ContactModel) -> Array:
+def detachment_overlap(h_u: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""$h_A$ (m): where the Hertz unloading curve from $h_U$ meets the adhesion limit (eq. 9).
 
     Continuity at the turning point U, $F_{load}(h_U) = F_A(h_A) + K(h_U-h_A)^{3/2}$, is, with
@@ -356,7 +308,7 @@ def phase_forces(
     hdot: Array,
     history: ContactHistory,
     law: ContactLaw,
-    model: ContactModel,
+    model: TomasModel,
 ) -> tuple[Array, Array]:
     r"""The conservative and the dissipative part of eq. 2, $(F_{spring}+F_{adh},\ F_{diss})$, in `phase`.
 
@@ -384,7 +336,7 @@ def phase_forces(
     return f_cons, f_diss
 
 
-def contact_phase(h: Array, history: ContactHistory, law: ContactLaw, model: ContactModel) -> Array:
+def contact_phase(h: Array, history: ContactHistory, law: ContactLaw, model: TomasModel) -> Array:
     """The phase of a state from the overlap and the history alone (for evaluating the law
     outside an integration; the integrator carries the phase and switches it at events)."""
     s = h - history.h_a
@@ -394,7 +346,7 @@ def contact_phase(h: Array, history: ContactHistory, law: ContactLaw, model: Con
 
 
 def advance_history(
-    h: Array, history: ContactHistory, law: ContactLaw, model: ContactModel
+    h: Array, history: ContactHistory, law: ContactLaw, model: TomasModel
 ) -> ContactHistory:
     """The history after the overlap `h` was reached: $h_U \\leftarrow \\max(h_U, h)$, new $h_A$."""
     h_u = jnp.maximum(history.h_u, h)
@@ -409,7 +361,7 @@ def normal_force(
     hdot: Array,
     history: ContactHistory,
     law: ContactLaw,
-    model: ContactModel,
+    model: TomasModel,
 ) -> tuple[Array, ContactHistory]:
     r"""The normal contact force of eq. 2, $F = F_{spring} + F_{adh} + F_{diss}$ (N), and the new history.
 
@@ -466,7 +418,7 @@ def potential_energy(h: Array, history: ContactHistory, law: ContactLaw) -> Arra
 # turning point (docs/model.md §3).
 
 
-def loading_potential(h: Array, law: ContactLaw, model: ContactModel) -> Array:
+def loading_potential(h: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""Potential $U_{load}(h)$ (J) along the first-loading curve, $h \ge 0$, from the range
     edge: the jump-in well $F_{h0}|a_{F0}|/2$ (the integral of eq. 8) plus
     $\int_0^h F_{load} = F_{h0}h + \int_0^h F_{spring}$, with eq. 12's spring
@@ -493,7 +445,7 @@ def _hertz_zero(law: ContactLaw) -> Array:
     return jnp.cbrt((jnp.abs(law.adhesion_force) / law.stiffness) ** 2)
 
 
-def inward_well(h: Array, law: ContactLaw, model: ContactModel) -> Array:
+def inward_well(h: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""$W_{in}(h) = \int_h^\infty \max(0, -F_{load})\,dh'$ (J): the work the net attraction can
     still do on a particle moving inward from $h$ along the first-loading curve.
 
@@ -522,7 +474,7 @@ def inward_well(h: Array, law: ContactLaw, model: ContactModel) -> Array:
 
 
 def turning_energy(
-    h_u: Array, law: ContactLaw, model: ContactModel, h_a: Array | None = None
+    h_u: Array, law: ContactLaw, model: TomasModel, h_a: Array | None = None
 ) -> Array:
     r"""$G(h_U)$ (J): the mechanical energy of a particle at rest at a turning point $h_U$, on the
     unloading branch that the turn creates ($h_A$ from eq. 9, `detachment_overlap`, unless
@@ -533,7 +485,7 @@ def turning_energy(
     return potential_energy(h_u, history, law)
 
 
-def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: ContactModel) -> Array:
+def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""An upper bound (J) on $G(x)$ at every overlap $x$ that a particle loading at
     $(h, \dot h)$ passes before it turns, its turning point included: if it is negative the
     particle is stuck, though it has not turned yet (docs/model.md §3). It decides the soft,
@@ -577,7 +529,7 @@ def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: ContactM
     return bound + jnp.where(h < h_y, jnp.maximum(above - below, 0.0), 0.0)
 
 
-def _turning_factor(x: Array, law: ContactLaw, model: ContactModel) -> Array:
+def _turning_factor(x: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""$A$ of `loading_escape_bound`: $2(k_{pl}+c)/(3Kz+2c)$ at and beyond yield, 1 below."""
     k, c, k_pl = law.stiffness, law.limit_slope, law.plastic_stiffness
     z = jnp.sqrt(jnp.maximum(x - detachment_overlap(x, law, model), 0.0))
@@ -585,7 +537,7 @@ def _turning_factor(x: Array, law: ContactLaw, model: ContactModel) -> Array:
     return jnp.where(x >= law.yield_overlap, jnp.minimum(a, 1.0), 1.0)
 
 
-def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, model: ContactModel) -> Array:
+def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, model: TomasModel) -> Array:
     r"""The largest overlap (same units as `h`) that a particle loading at $(h, \dot h)$ can
     reach on the first-loading curve: the root $x \ge \max(h, h^*)$ of
     $U_{load}(x) = \tfrac12 m\dot h^2 + U_{load}(h)$, $h^*$ the last zero of $F_{load}$. Damping
@@ -622,7 +574,7 @@ def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, model: ContactMode
     return jnp.where(force > 0, top - step, top)
 
 
-def _last_force_zero(law: ContactLaw, model: ContactModel) -> Array:
+def _last_force_zero(law: ContactLaw, model: TomasModel) -> Array:
     """The overlap beyond which $F_{load} = F_{h0} + F_{spring} > 0$ (eq. 12)."""
     zero = _hertz_zero(law)
     if not model.plastic:

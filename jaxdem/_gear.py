@@ -1,10 +1,10 @@
 r"""Gear's 5th-order predictor–corrector for $\ddot x = f(x, \dot x)$ on a hybrid system.
 
 The integrator knows nothing about contact physics. It integrates a second-order ODE whose
-right-hand side changes at *events*: the system (see `jaxdem.ImpactSystem` for the one jaxdem
-uses) gives, for its current discrete *phase*, the acceleration, a few *guard* functions whose
-crossing of zero (from above) ends the phase, and a *jump* that gives the next phase, its memory
-and the state placed exactly on the crossing.
+right-hand side changes at *events*: the system (`jaxdem.integrate.ImpactSystem` is the one
+jaxdem uses) gives, for its current discrete *phase*, the acceleration, a few *guard* functions
+whose crossing of zero (from above) ends the phase, and a *jump* that gives the next phase, its
+memory and the state placed exactly on the crossing.
 
 **The scheme** (Gear 1971; Allen & Tildesley 1987, §3.2). The Nordsieck vector
 $r = (x,\ \Delta t\,\dot x,\ \Delta t^2\ddot x/2!,\ \dots,\ \Delta t^5 x^{(5)}/5!)$ is predicted by the
@@ -17,18 +17,27 @@ $$c = (3/16,\ 251/360,\ 1,\ 11/18,\ 1/6,\ 1/60),$$
 the coefficients for a force that depends on the velocity ($3/20$ in place of $3/16$ is for
 position-only forces).
 
-**Events.** A fixed-step multistep scheme loses its order where the right-hand side is not smooth
-(docs/model.md §4). With `locate_events=True` (the default), a step whose end has crossed a guard is
-replaced by a step to the crossing: the crossing fraction $\theta$ of the step is found by Newton
-iterations on the guard along the step's Taylor polynomial (differentiable: the last iterates carry
-the implicit derivative), the system jumps there, and the Nordsieck vector restarts from the new
-phase's acceleration and jerk. Around events the step is graded: it grows geometrically from
-$\varepsilon\,\Delta t$ after a restart and shrinks geometrically towards a predicted crossing
-($\Delta t_k = \kappa\,\tau$, $\tau$ the time since the restart or the estimated time to the
-next crossing, clipped to $[\varepsilon\Delta t, \Delta t]$), which resolves the $h^{1/4}$ onset
-of the damping at the ends of a contact. Nordsieck vectors change step size by rescaling,
+**Events** (`locate_crossing`, `land`). A fixed-step multistep scheme loses its order where the
+right-hand side is not smooth (docs/model.md §4). With `locate_events=True` (the default), a
+step whose end has crossed a guard is replaced by a step to the crossing: the crossing fraction
+$\theta$ of the step is found by Newton iterations on the guard along the step's Taylor
+polynomial (differentiable: the last iterates carry the implicit derivative), the system jumps
+there, and the Nordsieck vector restarts from the new phase's acceleration and jerk. A guard can
+also dip below zero and come back within one step (a nearly grazing exit): that is found from
+the guard's minimum along the step. A status that changes inside a step without an event (a
+`stop_guard`, e.g. the stuck criterion) ends the solve where it crossed (`land_on_stop`).
+
+**Steps** (`graded_step`). Around the singular ends of a phase the step is graded
+algebraically, $\Delta t_k \propto (\tau/w)^{1 - 1/q}$ with $\tau$ the time to the singular
+point, $w$ the width of the graded zone and $q$ = `grading_power` (4: $t_k = w(k/K)^4$), and
+ramped up after a restart ($\Delta t_k = \kappa\,\tau$, $\tau$ the time since the restart),
+clipped to $[\varepsilon\Delta t, \Delta t]$; this resolves the $h^{1/4}$ onset of the damping at
+the ends of a contact. Nordsieck vectors change step size by rescaling,
 $r_i \leftarrow r_i\,(\Delta t'/\Delta t)^i$. With `locate_events=False` the jump is applied at
 the end of the step that crossed, without landing or restart (the classic implementation).
+
+**Energy integrals** (`quadrature`): the system's integrands by 3-point Gauss–Legendre on each
+step's Taylor polynomial (exact for degree 5).
 
 Everything is a `lax.while_loop`, so the solve is `jit`-able and `vmap`-able (lanes run until the
 slowest one ends) and forward-mode differentiable; jaxdem gets reverse mode from it by a
@@ -38,6 +47,7 @@ slowest one ends) and forward-mode differentiable; jaxdem gets reverse mode from
 from __future__ import annotations
 
 import dataclasses
+import enum
 from typing import Any, NamedTuple, Protocol
 
 import jax
@@ -51,12 +61,25 @@ GEAR_CORRECTOR = (3.0 / 16.0, 251.0 / 360.0, 1.0, 11.0 / 18.0, 1.0 / 6.0, 1.0 / 
 #: ... and for forces that depend on position only.
 GEAR_CORRECTOR_POSITION_ONLY = (3.0 / 20.0, 251.0 / 360.0, 1.0, 11.0 / 18.0, 1.0 / 6.0, 1.0 / 60.0)
 
-RUNNING = 0  #: status code while the solve goes on
-MAX_STEPS_REACHED = -1  #: status code when `max_steps` ran out before the system said stop
+
+class SolveStatus(enum.IntEnum):
+    """The integrator's own status codes; a system's `status` adds its positive ones."""
+
+    RUNNING = 0  #: the solve goes on
+    MAX_STEPS_REACHED = -1  #: `max_steps` ran out before the system said stop
+
+
+RUNNING = SolveStatus.RUNNING
+MAX_STEPS_REACHED = SolveStatus.MAX_STEPS_REACHED
 
 # Three-point Gauss–Legendre rule on [0, 1] (exact for degree 5).
 _GL_NODES = (0.5 - 0.5 * 0.6**0.5, 0.5, 0.5 + 0.5 * 0.6**0.5)
 _GL_WEIGHTS = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
+
+#: Bisection steps for a guard's minimum along a step, and safeguarded Newton steps for its
+#: crossing.
+_MINIMUM_BISECTIONS = 12
+_CROSSING_NEWTON = 6
 
 
 class HybridSystem(Protocol):
@@ -74,9 +97,9 @@ class HybridSystem(Protocol):
     def integrands(self, phase, x, v, memory, args) -> Array: ...  # shape (n_integrands,)
     def observe(self, phase, x, v, memory, args) -> Array: ...
 
-    # Optional: a function that falls through zero where `status` becomes non-zero within a
-    # phase (no event). Gear then ends the solve exactly there (`_land_on_stop`).
-    # def stop_guard(self, phase, x, v, memory, args) -> Array: ...
+    # Optional attribute `stop_guard`: None, or a function of (phase, x, v, memory, args) that
+    # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
+    # ends the solve exactly there (`land_on_stop`).
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,7 +108,9 @@ class GearOptions:
 
     - `max_steps`: bound on the number of steps (the loop's trip count).
     - `locate_events`: land on guard crossings and restart (default) or not (classic).
-    - `grading`: $\\kappa$, the step's fraction of the time to/since an event.
+    - `grading_width`: $w$, the width of the graded zone at a singular point, in base steps.
+    - `grading_power`: $q$, the algebraic grading exponent ($t_k = w(k/K)^q$).
+    - `ramp`: $\\kappa$, the step's fraction of the time since a restart.
     - `min_fraction`: $\\varepsilon$, the smallest step as a fraction of the base step.
     - `record`: keep the trajectory (t, x, v, observe) of every step.
     - `corrector`: the six corrector coefficients.
@@ -136,6 +161,32 @@ class _Carry(NamedTuple):
     buffers: tuple
 
 
+class Crossing(NamedTuple):
+    """Where along a step guard `index` first crosses zero: `theta` in [0, 1] (1 if none)."""
+
+    crossed: Array
+    index: Array
+    theta: Array
+
+
+class _StepEnd(NamedTuple):
+    """The state a step hands to the next one, and what the quadrature integrates."""
+
+    r: Array
+    dt: Array
+    dt_base: Array
+    t_phase: Array
+    tau: Array
+    phase: Array
+    memory: Any
+    h_step: Array
+    nodes: tuple[list, list]
+
+
+# ----------------------------------------------------------------------------------------------
+# The Nordsieck vector.
+
+
 def _predict(r: Array) -> Array:
     r0, r1, r2, r3, r4, r5 = r
     return jnp.stack(
@@ -181,268 +232,185 @@ def _restart(system, phase, x, v, memory, args, dt) -> Array:
     return jnp.stack([x, v * dt, a * dt**2 / 2, jerk * dt**3 / 6, zero, zero])
 
 
-def gear_solve(
-    system: HybridSystem,
-    x0: Array,
-    v0: Array,
-    phase0: Array,
-    memory0: Any,
-    args: Any,
-    options: GearOptions = GearOptions(),
-) -> GearSolution:
-    r"""Integrate the hybrid system from $(x_0, \dot x_0)$ in `phase0` until `system.status` is
-    non-zero or `options.max_steps` steps are taken (status `MAX_STEPS_REACHED`).
+# ----------------------------------------------------------------------------------------------
+# The named pieces of one step.
 
-    Returns the final state and the integrals of `system.integrands` along the path (3-point
-    Gauss–Legendre on each step's Taylor polynomial). Pure and jittable; `system` and `options`
-    are static.
+
+def graded_step(system, k: _Carry, args, options: GearOptions) -> Array:
+    """The step size: the phase's base step, graded towards the system's singular points and
+    ramped after a restart (module docstring)."""
+    phase, memory = k.phase, k.memory
+    x, v = k.r[0], k.r[1] / k.dt
+    eps = options.min_fraction
+    tau_s = system.singular_time(phase, x, v, memory, args)
+    width = options.grading_width * k.dt_base
+    q = options.grading_power
+    first = width * (q * width / k.dt_base) ** (-q)  # first step of the graded mesh
+    # The mesh moves with the events, so it is differentiated too (smoothly: no NaN at 0).
+    frac = jnp.minimum(tau_s, width) / width
+    pos = frac > 0
+    dt_s = k.dt_base * jnp.where(pos, jnp.where(pos, frac, 1.0) ** (1.0 - 1.0 / q), 0.0)
+    dt_r = options.ramp * k.tau
+    return jnp.clip(jnp.minimum(dt_s, dt_r), jnp.minimum(first, eps * k.dt_base), k.dt_base)
+
+
+def locate_crossing(along: Any, g_start: Array, g_end: Array) -> tuple[Array, Array]:
+    r"""Where a guard first falls through zero along one step: `(crossed, theta)`.
+
+    `along(theta) -> (g, dg/dtheta)` is the guard on the step's Taylor polynomial, $\theta$ the
+    fraction of the step; `g_start`, `g_end` its values at both ends. It crosses if it starts
+    $\ge 0$ and ends $< 0$, or if it *dips*: its minimum inside the step (12 bisection steps on
+    the slope, when it falls at the start and rises at the end) is below zero though it ends
+    above. Newton (6 steps, from the secant) is confined to the falling part before that
+    minimum (started past it, it would run to the wrong side, or to the return crossing) and
+    safeguarded by bisection inside the bracket it keeps, so the last iterates carry the
+    implicit derivative of the crossing. `theta` is 1 where nothing crosses.
     """
-    dtype = jnp.result_type(x0, v0)
-    x0 = jnp.asarray(x0, dtype)
-    v0 = jnp.asarray(v0, dtype)
-    c = jnp.asarray(options.corrector, dtype).reshape((6,) + (1,) * x0.ndim)
-    kappa, eps = options.ramp, options.min_fraction
-    phase0 = jnp.asarray(phase0, jnp.int32)
+    one = jnp.ones_like(g_start)
+    _, slope0 = along(0.0 * one)
+    _, slope1 = along(one)
 
-    def first_status():
-        return system.status(phase0, x0, v0, memory0, args)
+    def bisect(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        _, sm = along(mid)
+        return jnp.where(sm < 0, mid, lo), jnp.where(sm < 0, hi, mid)
 
-    dt_base0 = system.step_size(phase0, x0, v0, memory0, args).astype(dtype)
-    dt0 = eps * dt_base0
-    t0 = jnp.zeros((), dtype)
-    if options.record:
-        n_buf = options.max_steps + 1
-        obs0 = system.observe(phase0, x0, v0, memory0, args)
-        buffers = (
-            jnp.zeros((n_buf,), dtype).at[0].set(t0),
-            jnp.zeros((n_buf,) + x0.shape, dtype).at[0].set(x0),
-            jnp.zeros((n_buf,) + x0.shape, dtype).at[0].set(v0),
-            jnp.zeros((n_buf,) + jnp.shape(obs0), dtype).at[0].set(obs0),
-        )
-    else:
-        buffers = ()
-    carry = _Carry(
-        t_phase=t0,
-        tau=t0,
-        r=_restart(system, phase0, x0, v0, memory0, args, dt0),
-        dt=dt0,
-        dt_base=dt_base0,
-        phase=phase0,
-        memory=memory0,
-        status=first_status().astype(jnp.int32),
-        n=jnp.zeros((), jnp.int32),
-        q=jnp.zeros((system.n_integrands,), dtype),
-        buffers=buffers,
+    lo, hi = lax.fori_loop(0, _MINIMUM_BISECTIONS, bisect, (0.0 * one, one))
+    theta_min = 0.5 * (lo + hi)
+    g_min, _ = along(theta_min)
+    before_min = (slope0 < 0) & (slope1 > 0) & (g_min < 0)
+    crossed = (g_start >= 0) & ((g_end < 0) | before_min)
+    top = jnp.where(before_min, theta_min, one)
+    g_top = jnp.where(before_min, g_min, g_end)
+    denom = jnp.where(crossed, g_start - g_top, 1.0)
+
+    def newton_step(theta):
+        g, dg = along(theta)
+        ok = crossed & (dg != 0)
+        return g, theta - jnp.where(ok, g / jnp.where(ok, dg, 1.0), 0.0)
+
+    def safeguarded(_, state):
+        # Newton inside the bracket [lo, hi] (g(lo) >= 0 > g(hi)); a step that would leave it
+        # bisects instead, so a poor start (a dip's secant) still converges.
+        theta, lo, hi = state
+        g, trial = newton_step(theta)
+        lo, hi = jnp.where(g >= 0, theta, lo), jnp.where(g >= 0, hi, theta)
+        inside = (trial >= lo) & (trial <= hi)
+        return jnp.where(inside, trial, 0.5 * (lo + hi)), lo, hi
+
+    # At the converged root the Newton map's derivative in theta vanishes, so the last iterates
+    # carry the implicit derivative of the crossing, -(dg/dp)/(dg/dtheta), whatever the start's.
+    start = jnp.where(crossed, top * g_start / denom, one)
+    theta, _, _ = lax.fori_loop(
+        0, _CROSSING_NEWTON, safeguarded, (lax.stop_gradient(start), 0.0 * one, top)
+    )
+    return crossed, jnp.where(crossed, jnp.clip(theta, 0.0, top), one)
+
+
+def first_crossing(system, k: _Carry, r: Array, dt: Array, g: Array, g_new: Array, args):
+    """The earliest guard crossing of the step with Nordsieck vector `r` (`locate_crossing`
+    for every guard of the phase)."""
+
+    def along(theta, j):
+        def guard(th):
+            return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)[j]
+
+        return jax.jvp(guard, (theta,), (jnp.ones_like(theta),))
+
+    thetas, hit = [], []
+    for j in range(system.n_guards):
+        crossed_j, theta_j = locate_crossing(lambda th, j=j: along(th, j), g[j], g_new[j])
+        thetas.append(jnp.where(crossed_j, theta_j, 2.0))
+        hit.append(crossed_j)
+    crossed = jnp.any(jnp.stack(hit))
+    thetas = jnp.stack(thetas)
+    return Crossing(crossed, jnp.argmin(thetas), jnp.where(crossed, jnp.min(thetas), 1.0))
+
+
+def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> _StepEnd:
+    """The step's end: on a crossing, the jump there and a restart of the Nordsieck vector from
+    the new phase (quadrature nodes forward on the old polynomial up to the crossing);
+    otherwise the corrected step (nodes backward on the corrected polynomial)."""
+    crossed, theta = crossing.crossed, crossing.theta
+    x_hit, v_hit = _taylor(r, theta, dt)
+    new_phase, x_jump, v_jump, new_memory = system.jump(
+        k.phase, crossing.index, x_hit, v_hit, k.memory, args
+    )
+    dtype = k.dt.dtype
+    dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args).astype(dtype)
+    dt_restart = options.min_fraction * dt_base_new
+    r_jump = _restart(system, new_phase, x_jump, v_jump, new_memory, args, dt_restart)
+    h_step = theta * dt
+    nodes_x, nodes_v = [], []
+    for s in _GL_NODES:
+        xf, vf = _taylor(r, theta * s, dt)
+        xb, vb = _taylor(r_new, s - 1.0, dt)
+        nodes_x.append(jnp.where(crossed, xf, xb))
+        nodes_v.append(jnp.where(crossed, vf, vb))
+
+    def select(p_, q_):
+        return jnp.where(crossed, p_, q_)
+
+    return _StepEnd(
+        r=select(r_jump, r_new),
+        dt=select(dt_restart, dt),
+        dt_base=select(dt_base_new, k.dt_base),
+        t_phase=select(k.t_phase + (k.tau + h_step), k.t_phase),
+        tau=select(jnp.zeros_like(k.tau), k.tau + h_step),
+        phase=jnp.where(crossed, new_phase, k.phase).astype(jnp.int32),
+        memory=jax.tree.map(lambda p_, q_: jnp.where(crossed, p_, q_), new_memory, k.memory),
+        h_step=h_step,
+        nodes=(nodes_x, nodes_v),
     )
 
-    def cond(k: _Carry):
-        return (k.status == RUNNING) & (k.n < options.max_steps)
 
-    def body(k: _Carry) -> _Carry:
-        phase, memory = k.phase, k.memory
-        x = k.r[0]
-        v = k.r[1] / k.dt
-
-        def guards(x_, v_):
-            return system.guards(phase, x_, v_, memory, args)
-
-        # Step size: graded near singular points of the vector field, ramped after a restart.
-        g = guards(x, v)
-        dt = k.dt_base
-        if options.locate_events:
-            tau_s = system.singular_time(phase, x, v, memory, args)
-            width = options.grading_width * k.dt_base
-            q = options.grading_power
-            first = width * (q * width / k.dt_base) ** (-q)  # first step of the graded mesh
-            # The mesh moves with the events, so it is differentiated too (smoothly: no NaN at 0).
-            frac = jnp.minimum(tau_s, width) / width
-            pos = frac > 0
-            dt_s = k.dt_base * jnp.where(pos, jnp.where(pos, frac, 1.0) ** (1.0 - 1.0 / q), 0.0)
-            dt_r = kappa * k.tau
-            dt = jnp.clip(jnp.minimum(dt_s, dt_r), jnp.minimum(first, eps * k.dt_base), dt)
-        r = _rescale(k.r, dt / k.dt)
-
-        # Predict, evaluate, correct.
-        p = _predict(r)
-        a_new = system.acceleration(phase, p[0], p[1] / dt, memory, args)
-        r_new = p + c * (a_new * dt**2 / 2 - p[2])
-        x_new, v_new = r_new[0], r_new[1] / dt
-        g_new = guards(x_new, v_new)
-        crossing = (g_new < 0) & (g >= 0)
-
-        if options.locate_events:
-            # Crossing fraction of each guard along the step's Taylor polynomial. A guard can
-            # also dip below zero and come back within one step (a nearly grazing exit): that
-            # is found from the minimum of the guard along the step, where its slope vanishes.
-            def along(theta):
-                return guards(*_taylor(r, theta, dt))
-
-            def along_j(theta, j):
-                return jax.jvp(lambda th: along(th)[j], (theta,), (jnp.ones_like(theta),))
-
-            thetas = []
-            hit = []
-            for j in range(system.n_guards):
-                one = jnp.ones_like(g[j])
-                _, slope0 = along_j(0.0 * one, j)
-                _, slope1 = along_j(one, j)
-
-                def bisect(_, bracket, j=j):
-                    lo, hi = bracket
-                    mid = 0.5 * (lo + hi)
-                    _, sm = along_j(mid, j)
-                    return jnp.where(sm < 0, mid, lo), jnp.where(sm < 0, hi, mid)
-
-                lo, hi = lax.fori_loop(0, 12, bisect, (0.0 * one, one))
-                theta_min = 0.5 * (lo + hi)
-                g_min = along(theta_min)[j]
-                # A guard with a minimum below zero inside the step crossed before it, where it
-                # falls monotonically, whether it ends the step below zero or came back (a dip):
-                # Newton is confined there (started past the minimum it would run to the wrong
-                # side, or to the return crossing).
-                before_min = (slope0 < 0) & (slope1 > 0) & (g_min < 0)
-                cross_j = (g[j] >= 0) & ((g_new[j] < 0) | before_min)
-                top = jnp.where(before_min, theta_min, one)
-                g_top = jnp.where(before_min, g_min, g_new[j])
-                denom = jnp.where(cross_j, g[j] - g_top, 1.0)
-
-                def newton(_, theta, j=j, cross_j=cross_j, top=top):
-                    gj, dgj = along_j(theta, j)
-                    ok = cross_j & (dgj != 0)
-                    step = jnp.where(ok, gj / jnp.where(ok, dgj, 1.0), 0.0)
-                    return jnp.clip(theta - step, 0.0, top)
-
-                theta = jnp.where(cross_j, top * g[j] / denom, one)
-                theta = lax.fori_loop(0, 4, newton, theta)
-                thetas.append(jnp.where(cross_j, theta, 2.0))
-                hit.append(cross_j)
-            crossed = jnp.any(jnp.stack(hit))
-            thetas = jnp.stack(thetas)
-            index = jnp.argmin(thetas)
-            theta = jnp.where(crossed, jnp.min(thetas), 1.0)
-            x_hit, v_hit = _taylor(r, theta, dt)
-            new_phase, x_jump, v_jump, new_memory = system.jump(
-                phase, index, x_hit, v_hit, memory, args
-            )
-            dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args).astype(
-                dtype
-            )
-            dt_restart = eps * dt_base_new
-            r_jump = _restart(system, new_phase, x_jump, v_jump, new_memory, args, dt_restart)
-            h_step = theta * dt
-            # Quadrature nodes: forward on the old polynomial up to the crossing, or backward on
-            # the corrected one for an ordinary step.
-            nodes_x, nodes_v = [], []
-            for s in _GL_NODES:
-                xf, vf = _taylor(r, theta * s, dt)
-                xb, vb = _taylor(r_new, s - 1.0, dt)
-                nodes_x.append(jnp.where(crossed, xf, xb))
-                nodes_v.append(jnp.where(crossed, vf, vb))
-
-            select = lambda p_, q_: jnp.where(crossed, p_, q_)  # noqa: E731
-            out_r = select(r_jump, r_new)
-            out_dt = select(dt_restart, dt)
-            out_dt_base = select(dt_base_new, k.dt_base)
-            out_t_phase = select(k.t_phase + (k.tau + h_step), k.t_phase)
-            out_tau = select(jnp.zeros_like(k.tau), k.tau + h_step)
-        else:
-            crossed = jnp.any(crossing)
-            index = jnp.argmax(crossing)
-            new_phase, x_jump, v_jump, new_memory = system.jump(
-                phase, index, x_new, v_new, memory, args
-            )
-            h_step = dt
-            nodes_x, nodes_v = [], []
-            for s in _GL_NODES:
-                xb, vb = _taylor(r_new, s - 1.0, dt)
-                nodes_x.append(xb)
-                nodes_v.append(vb)
-            dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args).astype(
-                dtype
-            )
-            out_r, out_dt = r_new, dt
-            out_dt_base = jnp.where(crossed, dt_base_new, k.dt_base)
-            out_t_phase = k.t_phase
-            out_tau = k.tau + dt
-
-        out_phase = jnp.where(crossed, new_phase, phase).astype(jnp.int32)
-        out_memory = jax.tree.map(lambda p_, q_: jnp.where(crossed, p_, q_), new_memory, memory)
-
-        integrand = sum(
-            w * system.integrands(phase, xn, vn, memory, args)
-            for w, xn, vn in zip(_GL_WEIGHTS, nodes_x, nodes_v, strict=True)
-        )
-        q = k.q + h_step * integrand
-
-        x_out, v_out = out_r[0], out_r[1] / out_dt
-        status = system.status(out_phase, x_out, v_out, out_memory, args).astype(jnp.int32)
-        n = k.n + 1
-        buffers = k.buffers
-        if options.record:
-            obs = system.observe(out_phase, x_out, v_out, out_memory, args)
-            ts, xs, vs, os_ = buffers
-            t_out = out_t_phase + out_tau
-            buffers = (
-                ts.at[n].set(t_out),
-                xs.at[n].set(x_out),
-                vs.at[n].set(v_out),
-                os_.at[n].set(obs),
-            )
-        return _Carry(
-            t_phase=out_t_phase,
-            tau=out_tau,
-            r=out_r,
-            dt=out_dt,
-            dt_base=out_dt_base,
-            phase=out_phase,
-            memory=out_memory,
-            status=status,
-            n=n,
-            q=q,
-            buffers=buffers,
-        )
-
-    k = lax.while_loop(cond, body, carry)
-    status = jnp.where(k.status == RUNNING, MAX_STEPS_REACHED, k.status)
-    x_end, v_end = k.r[0], k.r[1] / k.dt
-    t_end = k.t_phase + k.tau
-    stop_guard = getattr(system, "stop_guard", None)
-    if stop_guard is not None and options.locate_events:
-        # The status changed inside the last step (not at an event, which restarts with tau = 0):
-        # end the solve where the stop guard crossed zero on that step's polynomial.
-        inside = (status != MAX_STEPS_REACHED) & (k.tau > 0)
-        x_end, v_end, back, dq = _land_on_stop(system, stop_guard, k, args, inside)
-        t_end = t_end - back
-        k = k._replace(q=k.q - dq)
-        if options.record:
-            obs = system.observe(k.phase, x_end, v_end, k.memory, args)
-            ts, xs, vs, os_ = k.buffers
-            k = k._replace(
-                buffers=(
-                    ts.at[k.n].set(t_end),
-                    xs.at[k.n].set(x_end),
-                    vs.at[k.n].set(v_end),
-                    os_.at[k.n].set(obs),
-                )
-            )
-    if options.record:
-        idx = jnp.arange(options.max_steps + 1)
-        valid = idx <= k.n
-
-        def pad(buf, last):
-            mask = valid.reshape(valid.shape + (1,) * (buf.ndim - 1))
-            return jnp.where(mask, buf, last)
-
-        obs_end = system.observe(k.phase, x_end, v_end, k.memory, args)
-        ts, xs, vs, os_ = k.buffers
-        traj = (pad(ts, t_end), pad(xs, x_end), pad(vs, v_end), pad(os_, obs_end))
-    else:
-        empty = jnp.zeros((0,), dtype)
-        traj = (empty, empty, empty, empty)
-    return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, k.q, *traj)
+def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
+    """The classic scheme (`locate_events=False`): the jump at the end of the step that
+    crossed, no landing, no restart."""
+    crossing = (g_new < 0) & (g >= 0)
+    crossed = jnp.any(crossing)
+    x_new, v_new = r_new[0], r_new[1] / dt
+    new_phase, x_jump, v_jump, new_memory = system.jump(
+        k.phase, jnp.argmax(crossing), x_new, v_new, k.memory, args
+    )
+    nodes_x, nodes_v = [], []
+    for s in _GL_NODES:
+        xb, vb = _taylor(r_new, s - 1.0, dt)
+        nodes_x.append(xb)
+        nodes_v.append(vb)
+    dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args)
+    return _StepEnd(
+        r=r_new,
+        dt=dt,
+        dt_base=jnp.where(crossed, dt_base_new.astype(k.dt.dtype), k.dt_base),
+        t_phase=k.t_phase,
+        tau=k.tau + dt,
+        phase=jnp.where(crossed, new_phase, k.phase).astype(jnp.int32),
+        memory=jax.tree.map(lambda p_, q_: jnp.where(crossed, p_, q_), new_memory, k.memory),
+        h_step=dt,
+        nodes=(nodes_x, nodes_v),
+    )
 
 
-def _land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
+def quadrature(system, phase, memory, nodes, h_step, args) -> Array:
+    """$\\int$ of the system's integrands over the step (3-point Gauss–Legendre at `nodes`)."""
+    nodes_x, nodes_v = nodes
+    integrand = sum(
+        w * system.integrands(phase, xn, vn, memory, args)
+        for w, xn, vn in zip(_GL_WEIGHTS, nodes_x, nodes_v, strict=True)
+    )
+    return h_step * integrand
+
+
+def _record(system, buffers: tuple, n: Array, t, x, v, phase, memory, args) -> tuple:
+    """Write entry `n` of the trajectory buffers."""
+    obs = system.observe(phase, x, v, memory, args)
+    ts, xs, vs, os_ = buffers
+    return (ts.at[n].set(t), xs.at[n].set(x), vs.at[n].set(v), os_.at[n].set(obs))
+
+
+def land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
     r"""Where on the last step the stop guard fell through zero: the fraction $\theta \in [-1, 0]$
     back from the step's end on its corrected Taylor polynomial, by 40 bisection steps on the
     sign (to $10^{-12}$ of the step; the first point where the guard is negative). A stop ends
@@ -466,8 +434,132 @@ def _land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
     theta = jnp.where(inside & (g(0.0 * one) < 0), lax.stop_gradient(hi), 0.0 * one)
     x, v = _taylor(r, theta, dt)
     span = -theta
-    integral = sum(
-        w * system.integrands(phase, *_taylor(r, theta + span * s, dt), memory, args)
-        for w, s in zip(_GL_WEIGHTS, _GL_NODES, strict=True)
+    nodes = [_taylor(r, theta + span * s, dt) for s in _GL_NODES]
+    nodes = ([n[0] for n in nodes], [n[1] for n in nodes])
+    return x, v, span * dt, quadrature(system, phase, memory, nodes, span * dt, args)
+
+
+# ----------------------------------------------------------------------------------------------
+# The solve.
+
+
+def gear_solve(
+    system: HybridSystem,
+    x0: Array,
+    v0: Array,
+    phase0: Array,
+    memory0: Any,
+    args: Any,
+    options: GearOptions = GearOptions(),
+) -> GearSolution:
+    r"""Integrate the hybrid system from $(x_0, \dot x_0)$ in `phase0` until `system.status` is
+    non-zero or `options.max_steps` steps are taken (status `MAX_STEPS_REACHED`).
+
+    Returns the final state and the integrals of `system.integrands` along the path (3-point
+    Gauss–Legendre on each step's Taylor polynomial). Pure and jittable; `system` and `options`
+    are static.
+    """
+    dtype = jnp.result_type(x0, v0)
+    x0 = jnp.asarray(x0, dtype)
+    v0 = jnp.asarray(v0, dtype)
+    c = jnp.asarray(options.corrector, dtype).reshape((6,) + (1,) * x0.ndim)
+    phase0 = jnp.asarray(phase0, jnp.int32)
+
+    dt_base0 = system.step_size(phase0, x0, v0, memory0, args).astype(dtype)
+    dt0 = options.min_fraction * dt_base0
+    t0 = jnp.zeros((), dtype)
+    if options.record:
+        n_buf = options.max_steps + 1
+        obs0 = system.observe(phase0, x0, v0, memory0, args)
+        buffers = (
+            jnp.zeros((n_buf,), dtype).at[0].set(t0),
+            jnp.zeros((n_buf,) + x0.shape, dtype).at[0].set(x0),
+            jnp.zeros((n_buf,) + x0.shape, dtype).at[0].set(v0),
+            jnp.zeros((n_buf,) + jnp.shape(obs0), dtype).at[0].set(obs0),
+        )
+    else:
+        buffers = ()
+    carry = _Carry(
+        t_phase=t0,
+        tau=t0,
+        r=_restart(system, phase0, x0, v0, memory0, args, dt0),
+        dt=dt0,
+        dt_base=dt_base0,
+        phase=phase0,
+        memory=memory0,
+        status=system.status(phase0, x0, v0, memory0, args).astype(jnp.int32),
+        n=jnp.zeros((), jnp.int32),
+        q=jnp.zeros((system.n_integrands,), dtype),
+        buffers=buffers,
     )
-    return x, v, span * dt, span * dt * integral
+
+    def cond(k: _Carry):
+        return (k.status == RUNNING) & (k.n < options.max_steps)
+
+    def body(k: _Carry) -> _Carry:
+        x, v = k.r[0], k.r[1] / k.dt
+        g = system.guards(k.phase, x, v, k.memory, args)
+        dt = graded_step(system, k, args, options) if options.locate_events else k.dt_base
+        r = _rescale(k.r, dt / k.dt)
+        # Predict, evaluate, correct.
+        p = _predict(r)
+        a_new = system.acceleration(k.phase, p[0], p[1] / dt, k.memory, args)
+        r_new = p + c * (a_new * dt**2 / 2 - p[2])
+        g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
+        if options.locate_events:
+            crossing = first_crossing(system, k, r, dt, g, g_new, args)
+            end = land(system, k, r, r_new, dt, crossing, args, options)
+        else:
+            end = jump_at_step_end(system, k, r_new, dt, g, g_new, args)
+        q = k.q + quadrature(system, k.phase, k.memory, end.nodes, end.h_step, args)
+        x_out, v_out = end.r[0], end.r[1] / end.dt
+        status = system.status(end.phase, x_out, v_out, end.memory, args).astype(jnp.int32)
+        n = k.n + 1
+        buffers = k.buffers
+        if options.record:
+            t_out = end.t_phase + end.tau
+            buffers = _record(system, buffers, n, t_out, x_out, v_out, end.phase, end.memory, args)
+        return _Carry(
+            t_phase=end.t_phase,
+            tau=end.tau,
+            r=end.r,
+            dt=end.dt,
+            dt_base=end.dt_base,
+            phase=end.phase,
+            memory=end.memory,
+            status=status,
+            n=n,
+            q=q,
+            buffers=buffers,
+        )
+
+    k = lax.while_loop(cond, body, carry)
+    status = jnp.where(k.status == RUNNING, MAX_STEPS_REACHED, k.status)
+    x_end, v_end = k.r[0], k.r[1] / k.dt
+    t_end = k.t_phase + k.tau
+    stop_guard = getattr(system, "stop_guard", None)
+    if stop_guard is not None and options.locate_events:
+        # The status changed inside the last step (not at an event, which restarts with tau = 0):
+        # end the solve where the stop guard crossed zero on that step's polynomial.
+        inside = (status != MAX_STEPS_REACHED) & (k.tau > 0)
+        x_end, v_end, back, dq = land_on_stop(system, stop_guard, k, args, inside)
+        t_end = t_end - back
+        k = k._replace(q=k.q - dq)
+        if options.record:
+            buffers = _record(system, k.buffers, k.n, t_end, x_end, v_end, k.phase, k.memory, args)
+            k = k._replace(buffers=buffers)
+    if options.record:
+        idx = jnp.arange(options.max_steps + 1)
+        valid = idx <= k.n
+
+        def pad(buf, last):
+            mask = valid.reshape(valid.shape + (1,) * (buf.ndim - 1))
+            return jnp.where(mask, buf, last)
+
+        obs_end = system.observe(k.phase, x_end, v_end, k.memory, args)
+        ts, xs, vs, os_ = k.buffers
+        traj = (pad(ts, t_end), pad(xs, x_end), pad(vs, v_end), pad(os_, obs_end))
+    else:
+        empty = jnp.zeros((0,), dtype)
+        traj = (empty, empty, empty, empty)
+    return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, k.q, *traj)

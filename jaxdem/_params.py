@@ -196,8 +196,13 @@ def hertz_contact_time(params: Params, v0: ArrayLike) -> Array:
     $2.87\,(16/9)^{1/5}(m^{eff}/K)^{2/5}v_c^{-1/5}$ (with $R E^2 = \tfrac{9}{16}K^2$), whose
     intermediate values stay representable in float32.
     """
-    m_over_k = effective_mass(params) / hertz_stiffness(params)
-    return HERTZ_TIME_FACTOR * m_over_k**0.4 * contact_velocity(params, v0) ** -0.2
+    return hertz_time(effective_mass(params), hertz_stiffness(params), contact_velocity(params, v0))
+
+
+def hertz_time(mass: ArrayLike, stiffness: ArrayLike, v_contact: ArrayLike) -> Array:
+    r"""$t_c = 2.87\,(16/9)^{1/5}(m/K)^{2/5}v_c^{-1/5}$ in any consistent units: the one formula
+    behind `hertz_contact_time` (SI) and the step of Tomas' model (internal units)."""
+    return HERTZ_TIME_FACTOR * (mass / stiffness) ** 0.4 * v_contact**-0.2
 
 
 #: $2.87\,(16/9)^{1/5}$: $t_c = $ this $\times (m/K)^{2/5} v_c^{-1/5}$.
@@ -218,6 +223,30 @@ def damping_from_restitution(e: ArrayLike) -> Array:
     r"""$\alpha_d = -\sqrt5\,\ln e/\sqrt{\ln^2 e + \pi^2}$ (Antypov & Elliott 2011), $0 < e \le 1$."""
     le = jnp.log(jnp.asarray(e))
     return -math.sqrt(5.0) * le / jnp.sqrt(le**2 + math.pi**2)
+
+
+#: Reference radius of `adhesion_scaling="proportional"`: $F_{h0} = F_{h0}^{ref}R^{eff}/R_{ref}$ (m).
+#: It is the paper's $R^{eff} = 0.3$ µm, the size at which $F_{h0} = -2.64$ nN is quoted.
+R_REF = 0.3e-6
+
+ADHESION_SCALINGS = ("fixed", "proportional")
+
+
+def scale_adhesion(params: Params, adhesion_scaling: str = "fixed", r_ref: float = R_REF) -> Params:
+    r"""The adhesion force for each radius: `"fixed"` keeps $F_{h0}$ (the paper's choice, one
+    $F_{h0}$ for every size); `"proportional"` sets $F_{h0} = F_{h0}^{ref} R^{eff}/R_{ref}$ with
+    $F_{h0}^{ref}$ the given `adhesion_force` and $R_{ref} = 0.3$ µm (the van der Waals
+    sphere–sphere force, $F = A R^{eff}/(6 z_0^2)$, is proportional to the radius).
+    """
+    if adhesion_scaling not in ADHESION_SCALINGS:
+        raise ValueError(
+            f"adhesion_scaling must be one of {ADHESION_SCALINGS}, got {adhesion_scaling!r}"
+        )
+    if adhesion_scaling == "fixed":
+        return params
+    return params._replace(
+        adhesion_force=jnp.asarray(params.adhesion_force) * jnp.asarray(params.r_eff) / r_ref
+    )
 
 
 # ----------------------------------------------------------------------------------------------

@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ._impact import STATUS_NAMES, Outcome
+from ._impact import Outcome
+from ._system import STATUS_NAMES
 
 
 def _pyplot():
@@ -61,3 +62,34 @@ def save_figure(fig, path: str) -> None:
     """Save and close a figure."""
     fig.savefig(path, dpi=130)
     _pyplot().close(fig)
+
+
+def plot_fig5(data: dict[str, np.ndarray], title: str = "", mark: tuple | None = None):
+    """Paper Fig. 5 from `jaxdem.paper.fig5_data`: $v_{cs}$ (m/s) against $R^{eff}$ (µm),
+    log–log, one colour per $\alpha_d$; elastic solid, elastic-plastic dashed, the energy
+    estimate (docs/model.md §5) dotted. `mark=(v, label)` draws a horizontal line at `v` (m/s).
+    Returns the matplotlib figure."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
+    r_um = data["r_eff"] * 1e6
+    for i, a in enumerate(data["alpha_d"]):
+        colour = f"C{i}"
+        ax.loglog(r_um, data["v_cs_elastic"][i], "-", color=colour, label=f"elastic, α_d = {a:g}")
+        ax.loglog(
+            r_um,
+            data["v_cs_elastic_plastic"][i],
+            "--",
+            color=colour,
+            label=f"elastic-plastic, α_d = {a:g}",
+        )
+        ax.loglog(r_um, data["estimate"][i], ":", color=colour, lw=0.8)
+    if mark is not None:
+        v, label = mark
+        ax.axhline(v, color="0.4", lw=0.6)
+        ax.text(r_um[-1], v, f" {label}", fontsize=7, va="bottom", ha="right")
+    ax.set_xlabel("effective radius $R^{eff}$ (µm)")
+    ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
+    ax.set_title(title or "Fig. 5 (dotted: energy estimate, docs/model.md §5)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return fig

@@ -1,6 +1,6 @@
 r"""The independent reference: the same hybrid system integrated by an adaptive diffrax solver.
 
-`reference_solve` is a second integrator of the protocol `gear_solve` integrates
+`diffrax_solve` is a second integrator of the protocol `gear_solve` integrates
 (`jaxdem._gear.HybridSystem`): the same `acceleration`, `guards`, `jump`, `status`,
 `integrands` and `observe`, hence the same force law (`jaxdem.contact.phase_forces`), written
 once. Only the time stepping differs:
@@ -36,7 +36,7 @@ once. Only the time stepping differs:
   and on one impact the sensitivity was off by 2.5e-3 though the value was right. The
   continued attraction would pull a slow particle back across the edge within one step, which
   a guard $s + |a_{F0}|$ checked at step ends would miss; the reference's exit guard
-  (`jaxdem.ImpactSystem.leaving_range`) stays negative after the crossing.
+  (`jaxdem.TomasModel.leaving_range`) stays negative after the crossing.
 - **Stopping.** After every jump `system.status` decides, as in Gear. Gear also evaluates the
   status after every step, and the *stuck* criterion of the impact (docs/model.md §3),
   $E = \tfrac12 m\dot h^2 + U(h) < 0$ after the first turning point, can become true in the
@@ -54,7 +54,7 @@ higher count of **1600 steps per contact time** (measured 8.0e-8, 2.8e-8, 1.1e-9
 conditioning of $e$ allows (see the script). The stuck criterion is
 `ImpactSystem.escape_energy`, the function `ImpactSystem.status` tests.
 
-The result is a `jaxdem.GearSolution`, so `jaxdem._impact._solve` builds the same `Outcome`
+The result is a `jaxdem.integrate.GearSolution`, so `jaxdem._impact` builds the same `Outcome`
 (`n_steps` is the number of accepted Runge–Kutta steps). With `record=True` the trajectory
 holds every accepted step and every event (post-jump state), padded like Gear's (entries past
 `n_steps` repeat the last state).
@@ -68,7 +68,7 @@ convergence is quadratic, so the located time is good to round-off).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, NamedTuple
 
 import diffrax
 import jax
@@ -80,9 +80,6 @@ from jax import lax
 from ._gear import MAX_STEPS_REACHED, RUNNING, GearSolution
 
 Array = jax.Array
-
-#: The reference takes at least this many steps per Hertz contact time (`max_step_factor`).
-REFERENCE_STEPS_PER_CONTACT = 16
 
 #: The Runge–Kutta methods `ReferenceOptions.method` may name.
 METHODS = {
@@ -129,6 +126,22 @@ class ReferenceOptions:
         rtol = default if self.rtol is None else self.rtol
         atol = default if self.atol is None else self.atol
         return rtol, atol
+
+
+class _PhaseLoop(NamedTuple):
+    """The carry of the chain of phase solves."""
+
+    t: Array  # time at the start of the phase
+    x: Array
+    v: Array
+    q: Array  # the integrals of `system.integrands` so far
+    phase: Array
+    memory: Any
+    status: Array
+    k: Array  # phases solved
+    n_steps: Array  # accepted Runge-Kutta steps
+    n_rec: Array  # index of the last recorded entry
+    buffers: tuple
 
 
 def _record_slot(buf: Array, index: Array, value: Array) -> Array:
@@ -197,16 +210,20 @@ def diffrax_solve(
         [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
     )
 
+    def max_step(phase, memory, y0, args_):
+        """The step bound of a phase's solve (`max_step_factor`), not differentiated."""
+        if options.max_step_factor is None:
+            return None
+        base = system.step_size(phase, y0[0], y0[1], memory, args_)
+        return sg(options.max_step_factor * jnp.asarray(base, dtype))
+
     def solve_phase(phase, memory, y0, args=args):
         r"""Integrate one phase to its first event (or the end of its span). Without recording it
         is called through `phase_flow`, whose derivative is the flow's exact sensitivity."""
         ctx = (phase, memory, args)
-        if options.max_step_factor is None:
-            dtmax = None
-        else:
-            base = system.step_size(phase, y0[0], y0[1], memory, args)
-            dtmax = sg(options.max_step_factor * jnp.asarray(base, dtype))
-        controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax)
+        controller = diffrax.PIDController(
+            rtol=rtol, atol=atol, dtmax=max_step(phase, memory, y0, args)
+        )
         common = dict(
             terms=term,
             solver=solver,
@@ -281,11 +298,7 @@ def diffrax_solve(
             g_ = guards_of((phase, memory, args_), y[0])[index_]
             return jnp.where(hit_, g_, jnp.ones_like(g_))
 
-        if options.max_step_factor is None:
-            dtmax = None
-        else:
-            base = system.step_size(phase, y0[0], y0[1], memory, args_)
-            dtmax = options.max_step_factor * jnp.asarray(base, dtype)
+        dtmax = max_step(phase, memory, y0, args_)
         span = jnp.asarray(options.phase_span, dtype)
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(augmented),
@@ -331,15 +344,22 @@ def diffrax_solve(
     else:
         buffers = ()
     zero_i = jnp.zeros((), jnp.int32)
-    # Carry: (t, x, v, q, phase, memory, status, phases solved, accepted steps, record index, buffers)
-    carry0 = (t0, x0, v0, q0, phase0, memory0, status0, zero_i, zero_i, zero_i, buffers)
+    carry0 = _PhaseLoop(t0, x0, v0, q0, phase0, memory0, status0, zero_i, zero_i, zero_i, buffers)
 
-    def cond(c):
-        status, k = c[6], c[7]
-        return (status == RUNNING) & (k < options.max_phases)
+    def cond(c: _PhaseLoop):
+        return (c.status == RUNNING) & (c.k < options.max_phases)
 
-    def body(c):
-        t, x, v, q, phase, memory, status, k, n_steps, n_rec, bufs = c
+    def body(c: _PhaseLoop) -> _PhaseLoop:
+        t, x, v, q, phase, memory, bufs, n_rec = (
+            c.t,
+            c.x,
+            c.v,
+            c.q,
+            c.phase,
+            c.memory,
+            c.buffers,
+            c.n_rec,
+        )
         if options.record:
             t_end, (x_end, v_end, q_end), hit, index, accepted, steps = solve_phase(
                 phase, memory, (x, v, q)
@@ -384,22 +404,24 @@ def diffrax_solve(
             os_buf = _record_slot(os_buf, last, obs_end)
             bufs = (ts_buf, xs_buf, vs_buf, os_buf)
             n_rec = jnp.minimum(last, options.record_length - 1).astype(jnp.int32)
-        return (
-            out_t,
-            out_x,
-            out_v,
-            q_end,
-            out_phase,
-            out_memory,
-            out_status,
-            k + 1,
-            n_steps + accepted,
-            n_rec,
-            bufs,
+        return _PhaseLoop(
+            t=out_t,
+            x=out_x,
+            v=out_v,
+            q=q_end,
+            phase=out_phase,
+            memory=out_memory,
+            status=out_status,
+            k=c.k + 1,
+            n_steps=c.n_steps + accepted,
+            n_rec=n_rec,
+            buffers=bufs,
         )
 
-    t, x, v, q, phase, memory, status, _k, n_steps, n_rec, bufs = lax.while_loop(cond, body, carry0)
-    status = jnp.where(status == RUNNING, MAX_STEPS_REACHED, status)
+    end = lax.while_loop(cond, body, carry0)
+    t, x, v, q, phase, memory = end.t, end.x, end.v, end.q, end.phase, end.memory
+    n_steps, n_rec, bufs = end.n_steps, end.n_rec, end.buffers
+    status = jnp.where(end.status == RUNNING, MAX_STEPS_REACHED, end.status)
     if options.record:
         idx = jnp.arange(options.record_length)
         valid = idx <= n_rec
@@ -416,28 +438,3 @@ def diffrax_solve(
         empty = jnp.zeros((0,), dtype)
         traj = (empty, empty, empty, empty)
     return GearSolution(t, x, v, phase, memory, status, n_steps, q, *traj)
-
-
-def reference_options(config: Any, dtype) -> ReferenceOptions:
-    """The `ReferenceOptions` of an `ImpactConfig`: at least `REFERENCE_STEPS_PER_CONTACT`
-    steps per Hertz contact time (and per crossing of the attraction range), whatever Gear's
-    `steps_per_contact`; recording and its buffer length follow Gear's (`max_steps + 1`)."""
-    return ReferenceOptions(
-        max_step_factor=config.steps_per_contact / REFERENCE_STEPS_PER_CONTACT,
-        record=bool(config.trajectory),
-        record_length=config.gear_options.max_steps + 1,
-    )
-
-
-def reference_solve(system, h0, v, phase0, memory0, args, config) -> GearSolution:
-    r"""One impact (`jaxdem.ImpactSystem`, internal units) integrated by `diffrax_solve`.
-
-    The stuck decision uses the same definitive criterion as Gear's (`ImpactSystem.status`),
-    located continuously: `ImpactSystem.escape_energy` (the $E$ that `status` tests) is the
-    extra event guard, and the status becomes `STUCK` (2) where $E$ falls through zero.
-    """
-    from ._impact import STUCK
-
-    options = reference_options(config, jnp.result_type(h0, v))
-
-    return diffrax_solve(system, h0, v, phase0, memory0, args, options, system.escape_energy, STUCK)

@@ -34,26 +34,23 @@ import pathlib
 import platform
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._contact import APART, RANGE, ContactHistory, ContactModel, contact_law, scaled_law
 from ._gear import gear_solve
 from ._impact import (
     DEFAULT_STEPS_PER_CONTACT,
     DETACHED,
     STATUS_NAMES,
     STUCK,
-    ImpactArgs,
     ImpactConfig,
-    ImpactSystem,
     impact,
 )
+from ._model import make_model
 from ._params import (
-    HERTZ_TIME_FACTOR,
     Params,
     contact_velocity,
     damping_from_restitution,
@@ -65,6 +62,8 @@ from ._params import (
     restitution_from_damping,
     yield_overlap,
 )
+from ._system import setup
+from ._vcs import VcsStatus
 
 #: 1 mm/min in m/s.
 MM_PER_MIN = 1e-3 / 60.0
@@ -155,32 +154,21 @@ def _fmt(x: float, digits: int = 4) -> str:
 # Ringing: the impact continued after it is stuck (figures only).
 
 
-@dataclasses.dataclass(frozen=True)
-class _RingingSystem(ImpactSystem):
-    """`ImpactSystem` without the stuck test: it stops only when the particle leaves."""
-
-    def status(self, phase, s, v, memory, args):
-        return jnp.where(phase == APART, DETACHED, 0).astype(jnp.int32)
-
-
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
 def _ringing(model: str, steps_per_contact: int, max_steps: int, params: Params, v0: jax.Array):
     config = ImpactConfig(
-        model=ContactModel.named(model),
+        model=make_model(model),
         steps_per_contact=steps_per_contact,
         max_steps=max_steps,
         trajectory=True,
     )
-    system = _RingingSystem(config.model, steps_per_contact)
-    # One impact per call, not vmapped: under vmap the recorded buffers are rewritten whole at
-    # every step (quadratic in max_steps); a scalar while-loop updates them in place.
-    law, scales = scaled_law(contact_law(params))
-    v = v0 / scales.velocity
-    v_contact = jnp.sqrt(v**2 + jnp.abs(law.adhesion_force) * law.separation / law.mass)
-    t_contact = HERTZ_TIME_FACTOR * (law.mass / law.stiffness) ** 0.4 * v_contact**-0.2
-    args = ImpactArgs(law, t_contact / steps_per_contact)
-    h0 = -law.separation
-    sol = gear_solve(system, h0, v, RANGE, ContactHistory.fresh(h0), args, config.gear_options)
+    # The impact without the stuck test (`decide_stuck=False`): it stops only when the
+    # particle leaves. One impact per call, not vmapped: under vmap the recorded buffers are
+    # rewritten whole at every step (quadratic in max_steps); a scalar while-loop updates them
+    # in place.
+    one = setup(config.model, params, v0, steps_per_contact, decide_stuck=False)
+    sol = gear_solve(one.system, one.x, one.v, one.phase, one.memory, one.args, config.gear_options)
+    scales = one.scales
     return (
         sol.ts * scales.time,
         sol.observed[:, 0] * scales.length,
@@ -367,38 +355,59 @@ def _parameters_section(settings: Settings) -> tuple[str, dict]:
     return "\n".join(lines), dict(h_y=h_y, h_eq=h_eq, v_well=v_well, k=k, m=m)
 
 
-def _impacts_section(
-    settings: Settings, out: pathlib.Path, derived: dict, batch: Batch
-) -> tuple[str, dict]:
-    """Figs. 2–4: single impacts at 0.3 µm (both velocities, α_d = 0 and the paper's four)."""
-    plt = _pyplot()
-    alphas = (0.0, *PAPER_ALPHAS)
-    cases = batch.cases
-    params, v0 = batch.params, batch.v0
-    outcomes = batch.outcomes
+class _Impacts(NamedTuple):
+    """What the figures of the single impacts share: the batch, the main model's outcome
+    (arrays per case) and the ringing paths continued past sticking."""
+
+    batch: Batch
+    main_model: str
+    outcome: Any
+    status: np.ndarray
+    e: np.ndarray
+    h_max: np.ndarray
+    h_a: np.ndarray
+    yielded: np.ndarray
+    ring: dict[int, dict[str, np.ndarray]]
+
+    def index(self, r_: float, v_: float, a_: float) -> int:
+        return self.batch.index("small" if r_ == R_SMALL else "paper", r_, v_, a_)
+
+
+def _single_impacts(settings: Settings, batch: Batch) -> _Impacts:
     main_model = settings.models[-1]
-    ep = outcomes[main_model]
-    status = np.asarray(ep.status)
-    e = _np(ep.restitution)
-    h_max, h_a = _np(ep.max_overlap), _np(ep.detachment_overlap)
-    yielded = np.asarray(ep.yielded)
-
-    def index(r_, v_, a_):
-        return batch.index("small" if r_ == R_SMALL else "paper", r_, v_, a_)
-
-    # ---- Fig. 2: the phases of one detaching and one sticking impact (alpha_d = 0.2). The
-    # sticking one is decided early (docs/model.md §3), so its row shows the path continued
-    # past the decision (`ringing`, as for Figs. 3-4) up to its second turning point.
-    i_fast, i_slow = index(R_PAPER, V_FAST, 0.2), index(R_PAPER, V_SLOW, 0.2)
-    ring_cases = [index(R_PAPER, v, aa) for v in (V_SLOW, V_FAST) for aa in PAPER_ALPHAS]
+    ep = batch.outcomes[main_model]
+    ctx = _Impacts(
+        batch,
+        main_model,
+        ep,
+        np.asarray(ep.status),
+        _np(ep.restitution),
+        _np(ep.max_overlap),
+        _np(ep.detachment_overlap),
+        np.asarray(ep.yielded),
+        {},
+    )
+    # The paths continued past sticking (Figs. 2 bottom, 3 and 4), elastic-plastic.
+    ring_cases = [ctx.index(R_PAPER, v, aa) for v in (V_SLOW, V_FAST) for aa in PAPER_ALPHAS]
     rings = ringing(
-        _subset(params, v0, ring_cases),
-        v0[ring_cases],
+        _subset(batch.params, batch.v0, ring_cases),
+        batch.v0[ring_cases],
         model=main_model,
         max_steps=settings.ring_steps,
         steps_per_contact=RING_STEPS_PER_CONTACT,
     )
-    ring = dict(zip(ring_cases, rings, strict=True))
+    ctx.ring.update(zip(ring_cases, rings, strict=True))
+    return ctx
+
+
+def _fig2_phases(ctx: _Impacts, out: pathlib.Path) -> str:
+    """Fig. 2: the phases of one detaching and one sticking impact (alpha_d = 0.2). The sticking
+    one is decided early (docs/model.md §3), so its row shows the path continued past the
+    decision (`ringing`), up to its second turning point."""
+    plt = _pyplot()
+    ep, status, e, h_a, cases = ctx.outcome, ctx.status, ctx.e, ctx.h_a, ctx.batch.cases
+    i_fast, i_slow = ctx.index(R_PAPER, V_FAST, 0.2), ctx.index(R_PAPER, V_SLOW, 0.2)
+    ring = ctx.ring
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
     for row, i in enumerate((i_fast, i_slow)):
         tr = _trajectory(ep, i)
@@ -437,11 +446,14 @@ def _impacts_section(
     fig.suptitle(
         "Fig. 2: loading, unloading, detachment (top) and sticking (bottom), R_eff = 0.3 µm"
     )
-    fig2 = _save(fig, out, "fig2_phases.png")
+    return _save(fig, out, "fig2_phases.png")
 
-    # ---- Figs. 3 and 4: ringing continued past sticking (elastic-plastic).
-    h_eq = derived["h_eq"]
-    tr3 = ring[i_slow]
+
+def _fig3_ringing(ctx: _Impacts, out: pathlib.Path, h_eq: float) -> tuple[str, dict]:
+    """Fig. 3: sticking with oscillations (2 mm/min, alpha_d = 0.2), rung down to h_eq; and
+    the amplitudes and duration the text quotes."""
+    plt = _pyplot()
+    tr3 = ctx.ring[ctx.index(R_PAPER, V_SLOW, 0.2)]
     # Amplitude about h_eq: at the first turning point, and over the last tenth of the path.
     tail = tr3["h"][-max(len(tr3["h"]) // 10, 1) :]
     amp_first = float(np.max(tr3["h"]) - h_eq)
@@ -459,12 +471,18 @@ def _impacts_section(
     ax_f.set_xlabel("overlap h (nm)")
     ax_f.set_ylabel("normal force F (nN)")
     fig.suptitle("Fig. 3: sticking with oscillations, α_d = 0.2, v0 = 2 mm/min, R_eff = 0.3 µm")
-    fig3 = _save(fig, out, "fig3_sticking_oscillations.png")
+    name = _save(fig, out, "fig3_sticking_oscillations.png")
+    return name, dict(amp_first=amp_first, amp_last=amp_last, ring_time=ring_time)
 
+
+def _fig4_loops(ctx: _Impacts, out: pathlib.Path) -> str:
+    """Fig. 4: force-displacement loops at 2 mm/min and 2 m/min for the paper's four alpha_d."""
+    plt = _pyplot()
+    status, ring, main_model = ctx.status, ctx.ring, ctx.main_model
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     for ax, v in zip(axes, (V_SLOW, V_FAST), strict=True):
         for j, aa in enumerate(PAPER_ALPHAS):
-            i = index(R_PAPER, v, aa)
+            i = ctx.index(R_PAPER, v, aa)
             tr = ring[i]
             ax.plot(
                 tr["h"] * 1e9,
@@ -480,7 +498,76 @@ def _impacts_section(
         ax.set_title(f"v0 = {_velocity(v)}")
         ax.legend(fontsize=8)
     fig.suptitle(f"Fig. 4: force–displacement, R_eff = 0.3 µm, {main_model} model")
-    fig4 = _save(fig, out, "fig4_force_displacement.png")
+    return _save(fig, out, "fig4_force_displacement.png")
+
+
+def _fig_models(ctx: _Impacts, out: pathlib.Path, paper_cases: list[int]) -> tuple:
+    """Both models where they differ (0.1 µm, not a case of the paper): the figure, its table
+    rows and how the two models compare on the paper's cases. None if only one model ran."""
+    outcomes = ctx.batch.outcomes
+    if len(outcomes) != 2:
+        return None, [], {}
+    plt = _pyplot()
+    cases, status, e, h_max, h_a = ctx.batch.cases, ctx.status, ctx.e, ctx.h_max, ctx.h_a
+    nums: dict[str, Any] = {}
+    model_rows: list[str] = []
+    el = outcomes["elastic"]
+    diff = np.abs(_np(el.max_overlap) - h_max)[paper_cases] / h_max[paper_cases]
+    same = np.asarray(el.status)[paper_cases] == status[paper_cases]
+    nums["models_max_rel_diff_paper"] = float(np.max(diff))
+    nums["models_same_status_paper"] = bool(np.all(same))
+    small = [ctx.index(R_SMALL, V_SMALL, aa) for aa in PAPER_ALPHAS]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    for j, i in enumerate(small):
+        for ax, o in zip(axes, outcomes.values(), strict=True):
+            tr = _trajectory(o, i)
+            ax.plot(
+                tr["h"] * 1e9,
+                tr["force"] * 1e9,
+                lw=0.9,
+                color=f"C{j}",
+                label=f"α_d = {cases[i][3]:g}: {STATUS_NAMES[int(o.status[i])]}",
+            )
+        model_rows.append(
+            f"| {cases[i][3]:g} | {STATUS_NAMES[int(el.status[i])]} "
+            f"({_fmt(float(el.restitution[i]), 3)}) | {STATUS_NAMES[int(status[i])]} "
+            f"({_fmt(e[i], 3)}) | {h_max[i] * 1e9:.4g} | {h_a[i] * 1e9:.4g} |"
+        )
+    for ax, m in zip(axes, outcomes, strict=True):
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.axvline(
+            float(yield_overlap(limestone(r_eff=R_SMALL))) * 1e9,
+            ls=":",
+            color="k",
+            lw=0.8,
+            label="h_Y",
+        )
+        ax.set_xlabel("overlap h (nm)")
+        ax.set_ylabel("normal force F (nN)")
+        ax.set_title(m)
+        ax.legend(fontsize=8)
+    fig.suptitle(
+        f"Both models where they differ: R_eff = 0.1 µm, v0 = {V_SMALL:g} m/s "
+        "(not a case of the paper)"
+    )
+    fig_models = _save(fig, out, "fig4_models_small_particle.png")
+
+    return fig_models, model_rows, nums
+
+
+def _impacts_section(
+    settings: Settings, out: pathlib.Path, derived: dict, batch: Batch
+) -> tuple[str, dict]:
+    """Figs. 2–4: single impacts at 0.3 µm (both velocities, α_d = 0 and the paper's four)."""
+    ctx = _single_impacts(settings, batch)
+    cases, status, e = batch.cases, ctx.status, ctx.e
+    h_max, yielded = ctx.h_max, ctx.yielded
+    h_eq = derived["h_eq"]
+    fig2 = _fig2_phases(ctx, out)
+    fig3, ringing_nums = _fig3_ringing(ctx, out, h_eq)
+    amp_first, amp_last = ringing_nums["amp_first"], ringing_nums["amp_last"]
+    ring_time = ringing_nums["ring_time"]
+    fig4 = _fig4_loops(ctx, out)
 
     # ---- Numbers for the text.
     at = {(cases[i][2], cases[i][3]): i for i in batch.group("paper")}
@@ -497,50 +584,30 @@ def _impacts_section(
         amp_last=amp_last,
         e_alpha0=[float(e[at[(v, 0.0)]]) for v in (V_SLOW, V_FAST)],
     )
-    model_rows = []
-    fig_models = None
-    if len(outcomes) == 2:
-        el = outcomes["elastic"]
-        diff = np.abs(_np(el.max_overlap) - h_max)[paper_cases] / h_max[paper_cases]
-        same = np.asarray(el.status)[paper_cases] == status[paper_cases]
-        nums["models_max_rel_diff_paper"] = float(np.max(diff))
-        nums["models_same_status_paper"] = bool(np.all(same))
-        small = [index(R_SMALL, V_SMALL, aa) for aa in PAPER_ALPHAS]
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-        for j, i in enumerate(small):
-            for ax, o in zip(axes, outcomes.values(), strict=True):
-                tr = _trajectory(o, i)
-                ax.plot(
-                    tr["h"] * 1e9,
-                    tr["force"] * 1e9,
-                    lw=0.9,
-                    color=f"C{j}",
-                    label=f"α_d = {cases[i][3]:g}: {STATUS_NAMES[int(o.status[i])]}",
-                )
-            model_rows.append(
-                f"| {cases[i][3]:g} | {STATUS_NAMES[int(el.status[i])]} "
-                f"({_fmt(float(el.restitution[i]), 3)}) | {STATUS_NAMES[int(status[i])]} "
-                f"({_fmt(e[i], 3)}) | {h_max[i] * 1e9:.4g} | {h_a[i] * 1e9:.4g} |"
-            )
-        for ax, m in zip(axes, outcomes, strict=True):
-            ax.axhline(0, color="0.6", lw=0.6)
-            ax.axvline(
-                float(yield_overlap(limestone(r_eff=R_SMALL))) * 1e9,
-                ls=":",
-                color="k",
-                lw=0.8,
-                label="h_Y",
-            )
-            ax.set_xlabel("overlap h (nm)")
-            ax.set_ylabel("normal force F (nN)")
-            ax.set_title(m)
-            ax.legend(fontsize=8)
-        fig.suptitle(
-            f"Both models where they differ: R_eff = 0.1 µm, v0 = {V_SMALL:g} m/s "
-            "(not a case of the paper)"
-        )
-        fig_models = _save(fig, out, "fig4_models_small_particle.png")
+    fig_models, model_rows, model_nums = _fig_models(ctx, out, paper_cases)
+    nums.update(model_nums)
 
+    figures = dict(fig2=fig2, fig3=fig3, fig4=fig4, models=fig_models)
+    text = _impacts_text(ctx, derived, figures, nums, at, model_rows, ring_time)
+    return text, nums
+
+
+def _impacts_text(
+    ctx: _Impacts,
+    derived: dict,
+    figures: dict,
+    nums: dict,
+    at: dict,
+    model_rows: list[str],
+    ring_time: float,
+) -> str:
+    """The report's prose and table for Figs. 2–4, every number from the run."""
+    alphas = (0.0, *PAPER_ALPHAS)
+    ep, status, e, h_max, yielded = ctx.outcome, ctx.status, ctx.e, ctx.h_max, ctx.yielded
+    fig2, fig3, fig4, fig_models = (figures[k] for k in ("fig2", "fig3", "fig4", "models"))
+    fast_detached, slow_stuck = nums["fast_detached"], nums["slow_stuck"]
+    amp_first, amp_last, h_eq = nums["amp_first"], nums["amp_last"], derived["h_eq"]
+    any_yield = nums["any_yield_paper"]
     rows = []
     for v in (V_SLOW, V_FAST):
         for aa in alphas:
@@ -637,19 +704,30 @@ def _impacts_section(
             *model_rows,
             "",
         ]
-    return "\n".join(lines), nums
+    return "\n".join(lines)
 
 
-def fig5_data(settings: Settings) -> dict[str, np.ndarray]:
-    """v_cs (m/s) of both models on the (α_d, R_eff) grid of Fig. 5, with status and estimate."""
-    from ._sweep import critical_sticking_velocity
+def fig5_data(
+    n_radii: int = 64,
+    alphas: tuple[float, ...] = PAPER_ALPHAS,
+    rtol: float = 1e-3,
+    adhesion_scaling: str = "fixed",
+    progress: bool = False,
+) -> dict[str, np.ndarray]:
+    """The data of paper Fig. 5: $v_{cs}$ (m/s) of both models on the ($\alpha_d$, $R^{eff}$)
+    grid, `n_radii` radii log-spaced from 0.1 to 1 µm, limestone preset, bisected to `rtol`;
+    with each lane's status and the energy estimate. The report, `scripts/fig5.py` and the
+    critical-sticking-velocity notebook all draw it (`plot_fig5`)."""
+    from ._vcs import critical_sticking_velocity
 
-    radii = np.geomspace(0.1e-6, 1e-6, settings.fig5_radii)
-    a = np.asarray(settings.fig5_alphas, dtype=float)
+    radii = np.geomspace(0.1e-6, 1e-6, n_radii)
+    a = np.asarray(alphas, dtype=float)
     params = limestone(r_eff=radii[None, :], alpha_d=a[:, None])
     data: dict[str, np.ndarray] = {"r_eff": radii, "alpha_d": a}
     for model in ("elastic", "elastic-plastic"):
-        res = critical_sticking_velocity(params, model=model, rtol=settings.fig5_rtol)
+        res = critical_sticking_velocity(
+            params, model=model, rtol=rtol, adhesion_scaling=adhesion_scaling, progress=progress
+        )
         key = model.replace("-", "_")
         data[f"v_cs_{key}"] = _np(res.v_cs)
         data[f"status_{key}"] = np.asarray(res.status)
@@ -658,31 +736,14 @@ def fig5_data(settings: Settings) -> dict[str, np.ndarray]:
 
 
 def _fig5_section(settings: Settings, out: pathlib.Path) -> tuple[str, dict]:
-    plt = _pyplot()
-    d = fig5_data(settings)
-    r_um = d["r_eff"] * 1e6
-    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
-    for i, a in enumerate(d["alpha_d"]):
-        ax.loglog(r_um, d["v_cs_elastic"][i], "-", color=f"C{i}", label=f"elastic, α_d = {a:g}")
-        ax.loglog(
-            r_um,
-            d["v_cs_elastic_plastic"][i],
-            "--",
-            color=f"C{i}",
-            label=f"elastic-plastic, α_d = {a:g}",
-        )
-        ax.loglog(r_um, d["estimate"][i], ":", color=f"C{i}", lw=0.8)
-    ax.axhline(V_FAST, color="0.4", lw=0.6)
-    ax.text(r_um[-1], V_FAST, " 2 m/min", fontsize=7, va="bottom", ha="right")
-    ax.set_xlabel("effective radius $R^{eff}$ (µm)")
-    ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
-    ax.set_title("Fig. 5 (dotted: energy estimate, docs/model.md §5)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    from ._plotting import plot_fig5
+
+    d = fig5_data(settings.fig5_radii, settings.fig5_alphas, settings.fig5_rtol)
+    fig = plot_fig5(d, mark=(V_FAST, "2 m/min"))
     name = _save(fig, out, "fig5_critical_sticking_velocity.png")
 
     ve, vp = d["v_cs_elastic"], d["v_cs_elastic_plastic"]
-    ok = (d["status_elastic"] == 0) & (d["status_elastic_plastic"] == 0)
+    ok = (d["status_elastic"] == VcsStatus.OK) & (d["status_elastic_plastic"] == VcsStatus.OK)
     logr = np.log(d["r_eff"])
     exponents = [float(np.polyfit(logr, np.log(ve[i]), 1)[0]) for i in range(len(d["alpha_d"]))]
     ratio = vp / ve
@@ -953,7 +1014,7 @@ def reproduce(out_dir: str | os.PathLike, smoke: bool = False, progress: bool = 
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     results["timings"]["total"] = wall
     results["load"] = (load0, load1)
-    from . import __version__
+    from ._version import __version__
 
     dtype = jnp.zeros(()).dtype
     timing = ", ".join(f"{k} {v:.1f} s" for k, v in results["timings"].items() if k != "total")

@@ -94,11 +94,7 @@ def scipy_impact(params: dict, v0: float, rtol: float, method: str = "DOP853") -
 def _api(name: str):
     import jaxdem
 
-    if hasattr(jaxdem, name):
-        return getattr(jaxdem, name)
-    from jaxdem import _sweep  # not yet exported by the package
-
-    return getattr(_sweep, name)
+    return getattr(jaxdem, name)
 
 
 def _limestone_dict(**overrides: float) -> dict:
@@ -109,20 +105,19 @@ def _limestone_dict(**overrides: float) -> dict:
 
 
 def fig5_dataset(n_radii: int) -> tuple[float, dict]:
+    """The Fig. 5 data set (2 models x 4 alpha_d x `n_radii`, v_cs to 1e-3) by the package's
+    one Fig. 5 code path, `jaxdem.paper.fig5_data`; wall time including compilation."""
     import jaxdem
+    from jaxdem.paper import fig5_data
 
-    vcs = _api("critical_sticking_velocity")
-
-    radii = np.geomspace(0.1e-6, 1e-6, n_radii)
-    alphas = np.array([0.2, 0.3, 0.4, 0.5])
-    params = jaxdem.limestone(r_eff=radii[None, :], alpha_d=alphas[:, None])
     t0 = time.perf_counter()
+    data = fig5_data(n_radii, rtol=1e-3)
+    wall = time.perf_counter() - t0
     stats = {}
     for model in ("elastic", "elastic-plastic"):
-        res = vcs(params, model=model, rtol=1e-3)
-        v = np.asarray(res.v_cs)
-        stats[model] = dict(ok=int(np.sum(res.status == 0)), n=v.size)
-    return time.perf_counter() - t0, stats
+        status = data[f"status_{model.replace('-', '_')}"]
+        stats[model] = dict(ok=int(np.sum(status == jaxdem.VcsStatus.OK)), n=int(status.size))
+    return wall, stats
 
 
 def accuracy(steps_per_contact: int, rtols: list[float]) -> dict:

@@ -2,7 +2,8 @@
 
 Elastic (straight lines, v_cs ~ R_eff^{-3/2} with F_h0 fixed) and elastic-plastic (curves) for
 alpha_d = 0.2, 0.3, 0.4, 0.5, limestone preset, v_cs to a relative tolerance of 1e-3; the energy
-estimate of docs/model.md §5 is drawn thin and dotted.
+estimate of docs/model.md §5 is drawn thin and dotted. The data and the figure come from
+`jaxdem.paper` (`fig5_data`, `plot_fig5`), as in the report and the notebook.
 
     python scripts/fig5.py                          # 64 radii -> fig5.png, fig5.npz
     python scripts/fig5.py --radii 32 --out f.png --adhesion-scaling proportional
@@ -16,68 +17,6 @@ import os
 import time
 
 import numpy as np
-
-ALPHAS = (0.2, 0.3, 0.4, 0.5)
-MODELS = ("elastic", "elastic-plastic")
-
-
-def _api():
-    import jaxdem
-
-    try:
-        from jaxdem import critical_sticking_velocity
-    except ImportError:  # not yet exported by the package
-        from jaxdem._sweep import critical_sticking_velocity
-    return jaxdem, critical_sticking_velocity
-
-
-def fig5_data(
-    n_radii: int = 64,
-    alphas: tuple[float, ...] = ALPHAS,
-    rtol: float = 1e-3,
-    adhesion_scaling: str = "fixed",
-) -> dict[str, np.ndarray]:
-    """v_cs (m/s) of both models on the (alpha_d, R_eff) grid, with the bracket and status."""
-    jaxdem, vcs = _api()
-    radii = np.geomspace(0.1e-6, 1e-6, n_radii)
-    a = np.asarray(alphas, dtype=float)
-    params = jaxdem.limestone(r_eff=radii[None, :], alpha_d=a[:, None])
-    data: dict[str, np.ndarray] = {"r_eff": radii, "alpha_d": a}
-    for model in MODELS:
-        res = vcs(params, model=model, rtol=rtol, adhesion_scaling=adhesion_scaling)
-        key = model.replace("-", "_")
-        data[f"v_cs_{key}"] = np.asarray(res.v_cs)
-        data[f"status_{key}"] = np.asarray(res.status)
-        data["estimate"] = np.asarray(res.estimate)
-    return data
-
-
-def plot_fig5(data: dict[str, np.ndarray], title: str = ""):
-    """The figure: v_cs (m/s) against R_eff (um), log-log, one colour per alpha_d."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.0, 4.5), constrained_layout=True)
-    r_um = data["r_eff"] * 1e6
-    for i, a in enumerate(data["alpha_d"]):
-        colour = f"C{i}"
-        ax.loglog(r_um, data["v_cs_elastic"][i], "-", color=colour, label=f"elastic, α_d = {a:g}")
-        ax.loglog(
-            r_um,
-            data["v_cs_elastic_plastic"][i],
-            "--",
-            color=colour,
-            label=f"elastic-plastic, α_d = {a:g}",
-        )
-        ax.loglog(r_um, data["estimate"][i], ":", color=colour, lw=0.8)
-    ax.set_xlabel("effective radius $R^{eff}$ (µm)")
-    ax.set_ylabel("critical sticking velocity $v_{cs}$ (m/s)")
-    ax.set_title(title or "Critical sticking velocity (Fig. 5); dotted: energy estimate")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    return fig
 
 
 def main() -> None:
@@ -95,6 +34,9 @@ def main() -> None:
 
     jax.config.update("jax_enable_x64", True)
     t0 = time.perf_counter()
+    import jaxdem
+    from jaxdem.paper import fig5_data, plot_fig5
+
     data = fig5_data(
         6 if smoke else args.radii, rtol=args.rtol, adhesion_scaling=args.adhesion_scaling
     )
@@ -102,7 +44,7 @@ def main() -> None:
     n = data["v_cs_elastic"].size * 2
     print(f"{n} critical velocities in {wall:.2f} s (compilation included)")
     for key in ("elastic", "elastic_plastic"):
-        bad = int(np.sum(data[f"status_{key}"] != 0))
+        bad = int(np.sum(data[f"status_{key}"] != jaxdem.VcsStatus.OK))
         if bad:
             print(f"  warning: {bad} {key} lanes without a v_cs (see status)")
     logr = np.log(data["r_eff"])

@@ -8,8 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import jaxdem
-from jaxdem import GearOptions, gear_solve
+from jaxdem.integrate import GEAR_CORRECTOR, GearOptions, gear_solve
 
 FLIGHT, CONTACT, APART = 0, 1, 2
 
@@ -79,7 +78,7 @@ def fitted_order(steps, errors):
 
 
 def test_gear_corrector_coefficients():
-    assert jaxdem.GEAR_CORRECTOR == pytest.approx((3 / 16, 251 / 360, 1, 11 / 18, 1 / 6, 1 / 60))
+    assert GEAR_CORRECTOR == pytest.approx((3 / 16, 251 / 360, 1, 11 / 18, 1 / 6, 1 / 60))
 
 
 def test_gear_converges_at_order_at_least_4_on_a_smooth_case():
@@ -104,3 +103,78 @@ def test_without_event_landing_the_order_collapses():
     located, _, _ = jax.vmap(_restitution)(jnp.asarray(T_CONTACT / steps))
     assert fitted_order(steps, err) < 2.5
     assert np.all(err > 100 * np.abs(np.asarray(located) - EXACT_E))
+
+
+# ----------------------------------------------------------------------------------------------
+# The named pieces of a step, on their own.
+
+
+def _along(g):
+    """A guard along a step as `locate_crossing` wants it: theta -> (g, dg/dtheta)."""
+    return lambda theta: jax.jvp(g, (theta,), (jnp.ones_like(theta),))
+
+
+@pytest.mark.parametrize(
+    "g, crossed, theta",
+    [
+        (lambda t: 0.3 - t, True, 0.3),  # an ordinary crossing
+        (lambda t: (t - 0.5) ** 2 - 0.01, True, 0.4),  # dips below zero and returns: first root
+        (lambda t: (t - 0.5) ** 2 + 0.01, False, 1.0),  # comes close, never crosses
+        (lambda t: 1.0 + t, False, 1.0),
+        (lambda t: -0.2 - t, False, 1.0),  # already below zero at the start: no new crossing
+    ],
+)
+def test_locate_crossing_finds_the_first_root_dips_included(g, crossed, theta):
+    from jaxdem._gear import locate_crossing
+
+    one = jnp.ones(())
+    hit, where = locate_crossing(_along(g), g(0.0 * one), g(one))
+    assert bool(hit) is crossed
+    assert float(where) == pytest.approx(theta, abs=1e-12)
+
+
+def test_locate_crossing_carries_the_implicit_derivative():
+    """For g = p - theta^2 the crossing is theta* = sqrt(p), d theta*/dp = 1/(2 sqrt(p)); a dip
+    g = (theta - 1/2)^2 - p has theta* = 1/2 - sqrt(p), d theta*/dp = -1/(2 sqrt(p))."""
+    from jaxdem._gear import locate_crossing
+
+    def first(p, g):
+        one = jnp.ones(())
+        guard = lambda t: g(t, p)  # noqa: E731
+        return locate_crossing(_along(guard), guard(0.0 * one), guard(one))[1]
+
+    p = 0.3
+    d = jax.grad(lambda p: first(p, lambda t, p: p - t**2))(p)
+    assert float(d) == pytest.approx(0.5 / math.sqrt(p), rel=1e-9)
+    p = 0.01
+    d = jax.grad(lambda p: first(p, lambda t, p: (t - 0.5) ** 2 - p))(p)
+    assert float(d) == pytest.approx(-0.5 / math.sqrt(p), rel=1e-9)
+
+
+def test_quadrature_is_exact_for_degree_five():
+    """3-point Gauss-Legendre on a step: exact for a polynomial integrand of degree <= 5."""
+    from jaxdem._gear import _GL_NODES, quadrature
+
+    class Poly:
+        def integrands(self, phase, x, v, memory, args):
+            return jnp.stack([x**5 - 2 * x**3 + v])
+
+    h = 0.7
+    nodes = ([h * s for s in _GL_NODES], [jnp.asarray(1.0)] * 3)
+    q = quadrature(Poly(), 0, None, nodes, h, None)
+    exact = h**6 / 6 / h - 2 * h**4 / 4 / h + 1.0  # mean over [0, h] ...
+    assert float(q[0]) == pytest.approx(exact * h, rel=1e-14)  # ... times h
+
+
+def test_record_writes_one_entry():
+    from jaxdem._gear import _record
+
+    class Observed:
+        def observe(self, phase, x, v, memory, args):
+            return jnp.stack([x, 2 * v])
+
+    buffers = (jnp.zeros(4), jnp.zeros(4), jnp.zeros(4), jnp.zeros((4, 2)))
+    ts, xs, vs, os_ = _record(Observed(), buffers, 2, 0.5, 1.5, -3.0, 0, None, None)
+    assert float(ts[2]) == 0.5 and float(xs[2]) == 1.5 and float(vs[2]) == -3.0
+    np.testing.assert_array_equal(np.asarray(os_[2]), [1.5, -6.0])
+    assert float(jnp.sum(jnp.abs(ts))) == 0.5  # nothing else written

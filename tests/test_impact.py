@@ -396,15 +396,14 @@ def test_console_script_is_installed():
 
 
 def test_range_exit_guard_vanishes_at_the_edge_and_stays_negative_beyond():
-    """The guard ending the range phase outwards (`ImpactSystem.leaving_range`) along the
+    """The guard ending the range phase outwards (`TomasModel.leaving_range`) along the
     conservative path of a slow exit: positive in the well, zero at the edge s = a_F0, negative
     beyond it (where the continued eq. 10 would pull the particle back) and once moving inward
     again, so a step that overshoots the edge and returns cannot hide the crossing."""
-    from jaxdem._contact import range_potential, scaled_law
-    from jaxdem._impact import ImpactArgs, ImpactSystem
+    from jaxdem.contact import range_potential, scaled_law
 
     law, _ = scaled_law(jaxdem.contact_law(jaxdem.limestone(alpha_d=0.0)))
-    system = ImpactSystem(jaxdem.ContactModel.named("elastic"), 400)
+    model = jaxdem.ContactModel.named("elastic")
     sep = float(law.separation)
     turned = jaxdem.ContactHistory(jnp.asarray(5.0), jnp.asarray(0.0), jnp.asarray(False))
     energy = 1e-6  # internal units: an exit speed 1e-3 of the well's
@@ -416,7 +415,7 @@ def test_range_exit_guard_vanishes_at_the_edge_and_stays_negative_beyond():
     assert bool(jnp.all(energy - u > 0))
 
     def guard(s_, v_, memory):
-        return system.leaving_range(s_, v_, memory, ImpactArgs(law, jnp.asarray(1.0)))
+        return model.leaving_range(s_, v_, memory, law)
 
     out, back = guard(s, -speed, turned), guard(s, speed, turned)
     n = len(inside)

@@ -188,7 +188,7 @@ def test_slow_exits_are_not_missed():
     r"""A conservative adhesive impact leaves the range as slowly as it came (e = 1). Far below
     the well speed the exit is slow, and the attraction continued past the edge (the smooth law
     of the range phase) would pull the particle back within one Runge–Kutta step; the exit guard
-    still sees the crossing (`ImpactSystem.leaving_range`), so every case detaches, with e = 1
+    still sees the crossing (`TomasModel.leaving_range`), so every case detaches, with e = 1
     within the conditioning ($\kappa_e$ up to 1e8 here)."""
     v0 = jnp.asarray([1e-3 / 60, 1e-4])[:, None]
     params = jaxdem.limestone(alpha_d=0.0, r_eff=jnp.asarray(RADII)[None, :])

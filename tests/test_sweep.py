@@ -25,18 +25,16 @@ from scipy.integrate import solve_ivp
 import jaxdem
 from jaxdem import _cli
 from jaxdem._cli_sweep import add_sweep, add_vcs
-from jaxdem._sweep import (
-    R_REF,
+from jaxdem._grids import grid, parse_range
+from jaxdem._params import R_REF, scale_adhesion
+from jaxdem._sweep import sweep
+from jaxdem._vcs import (
     VCS_ABOVE_RANGE,
     VCS_BELOW_RANGE,
     VCS_NON_MONOTONE,
     VCS_OK,
     critical_sticking_velocity,
-    grid,
     lockstep_bisection,
-    parse_range,
-    scale_adhesion,
-    sweep,
 )
 
 RTOL = 1e-3
@@ -364,7 +362,8 @@ _SHARDED = textwrap.dedent(
     import json, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import jaxdem
-    from jaxdem._sweep import batch_sharding, critical_sticking_velocity, shard_batch, sweep
+    from jaxdem._chunks import batch_sharding, shard_batch
+    from jaxdem import critical_sticking_velocity, sweep
     assert len(jax.devices()) == 4, jax.devices()
     x = shard_batch(np.arange(8.0), batch_sharding())
     assert len(x.addressable_shards) == 4

@@ -1,0 +1,163 @@
+"""What the `jaxdem` subcommands share: the parser, the parameter and model flags, JSON output.
+
+An edge module: it imports the core lazily, and no subcommand module imports another.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from typing import Any
+
+from ._params import PARAM_NAMES, UNITS
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump) that reads `-2.64e-9` as a number."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+class UserError(Exception):
+    """A bad input: printed as one line, exit status 2."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Shared parameter flags.
+
+_FLAGS = {
+    "youngs_modulus": "Young's modulus E",
+    "poisson_ratio": "Poisson ratio nu",
+    "density": "density rho",
+    "r_eff": "effective radius R_eff = R1 R2/(R1+R2)",
+    "mass_factor": "m_eff / (4/3 pi rho R_eff^3): 4 equal spheres, 1 sphere on a wall",
+    "adhesion_force": "adhesion force F_h0 (<= 0)",
+    "separation": "separation range |a_F0| (> 0)",
+    "yield_strength": "micro-yield strength p_f",
+    "kappa_p": "plastic repulsion coefficient kappa_p",
+    "kappa_a": "elastic-plastic area coefficient kappa_A",
+    "alpha_d": "Tsuji damping factor alpha_d",
+}
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """The material, parameter and model flags shared by the subcommands (SI units)."""
+    parser.add_argument(
+        "--material",
+        choices=["limestone"],
+        default="limestone",
+        help="parameter preset (docs/model.md §7)",
+    )
+    for name in PARAM_NAMES:
+        parser.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=_float,
+            default=None,
+            metavar="X",
+            help=f"{_FLAGS[name]} ({UNITS[name]})",
+        )
+    from ._model import model_names
+
+    parser.add_argument(
+        "--model",
+        choices=list(model_names()),
+        default="elastic-plastic",
+        help="contact model (default elastic-plastic)",
+    )
+    parser.add_argument(
+        "--yield-law",
+        choices=["continuous", "printed"],
+        default=None,
+        help="Tomas' law: force beyond yield, continuous (default) or eq. 13 as printed",
+    )
+    parser.add_argument(
+        "--damping-overlap",
+        choices=["elastic", "total"],
+        default=None,
+        help="Tomas' law: damping on the elastic overlap (default) or on h (eq. 7 printed)",
+    )
+    parser.add_argument(
+        "--steps-per-contact",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Gear steps per Hertz contact time",
+    )
+
+
+def params_from_args(args: argparse.Namespace):
+    """The `Params` of the preset with every flag given on the command line overriding it."""
+    from ._params import limestone
+
+    overrides = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n) is not None}
+    return limestone(**overrides)
+
+
+def contact_model(args: argparse.Namespace):
+    """The `ContactModel` the model flags name (its options checked: one line if wrong)."""
+    from ._model import make_model
+
+    options = dict(yield_law=args.yield_law, damping_overlap=args.damping_overlap)
+    try:
+        return make_model(args.model, **options)
+    except ValueError as err:
+        flags = [f"--{k.replace('_', '-')}" for k, v in options.items() if v is not None]
+        raise UserError(f"{err} ({' '.join(flags)} given)" if flags else str(err)) from None
+
+
+def model_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of `impact` that the model flags set: the model's name, its
+    options with their values (e.g. Tomas' `yield_law`, `damping_overlap`) and the steps."""
+    from ._impact import DEFAULT_STEPS_PER_CONTACT
+
+    model = contact_model(args)
+    steps = (
+        args.steps_per_contact if args.steps_per_contact is not None else DEFAULT_STEPS_PER_CONTACT
+    )
+    return dict(model=model.name, **model.options(), steps_per_contact=steps)
+
+
+def params_dict(params) -> dict[str, float]:
+    return {n: float(getattr(params, n)) for n in PARAM_NAMES}
+
+
+def json_number(x: Any) -> Any:
+    """JSON has no NaN or inf: they become null."""
+    if isinstance(x, bool):
+        return x
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def print_json(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float) -> None:
+    """One line on stderr when impacts left the small-strain range of the laws (the results
+    are still written; they are marked `valid = false`)."""
+    from ._contact import SMALL_STRAIN_LIMIT
+
+    what = "the impact" if n_total == 1 else f"{n_invalid} of {n_total} impacts"
+    sys.stderr.write(
+        f"jaxdem {command}: warning: {what} left the small-strain range of the contact law "
+        f"(h_max/R_eff up to {worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g}); results are marked "
+        "valid = false (docs/model.md §3)\n"
+    )

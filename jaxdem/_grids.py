@@ -1,0 +1,66 @@
+r"""Parameter grids from the command line and as outer products (SI values)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+
+def parse_range(text: str) -> np.ndarray:
+    """A 1-D grid from a command-line spec (SI values).
+
+    - `"A:B:N"`: N values from A to B inclusive, **log-spaced** (A and B non-zero, same sign);
+    - `"A:B:N:lin"`: N values, linearly spaced;
+    - `"x1,x2,..."`: a list; `"x"`: one value.
+
+    Raises `ValueError` with a one-line message for anything else.
+    """
+    text = text.strip()
+    if not text:
+        raise ValueError("empty range")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] not in ("log", "lin")):
+            raise ValueError(f"range must be A:B:N, A:B:N:log or A:B:N:lin, got {text!r}")
+        a, b = _number(parts[0], text), _number(parts[1], text)
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise ValueError(f"the number of points in {text!r} must be an integer") from None
+        if n < 1:
+            raise ValueError(f"the number of points in {text!r} must be >= 1, got {n}")
+        if len(parts) == 4 and parts[3] == "lin":
+            return np.linspace(a, b, n)
+        if a == 0 or b == 0 or (a > 0) != (b > 0):
+            raise ValueError(
+                f"a log-spaced range needs non-zero ends of one sign, got {text!r} "
+                "(use A:B:N:lin for a linear one)"
+            )
+        return np.geomspace(a, b, n)
+    return np.array([_number(x, text) for x in text.split(",")], dtype=float)
+
+
+def _number(x: str, text: str) -> float:
+    try:
+        v = float(x)
+    except ValueError:
+        raise ValueError(f"invalid number {x!r} in {text!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"invalid number {x!r} in {text!r}")
+    return v
+
+
+def grid(**axes: Any) -> dict[str, np.ndarray]:
+    """The outer product of 1-D axes as flat columns of equal length (first axis slowest).
+
+    `grid(v0=[1, 2, 3], r_eff=[1e-7, 1e-6])` gives 6 rows. Scalars are axes of length 1.
+    """
+    names = list(axes)
+    values = [np.atleast_1d(np.asarray(axes[n], dtype=float)) for n in names]
+    for n, v in zip(names, values, strict=True):
+        if v.ndim != 1:
+            raise ValueError(f"grid axis {n} must be 1-D, got shape {v.shape}")
+    mesh = np.meshgrid(*values, indexing="ij")
+    return {n: m.reshape(-1) for n, m in zip(names, mesh, strict=True)}

@@ -1,0 +1,224 @@
+r"""The contact-model interface: what a normal contact law must provide, and the registry.
+
+A *contact model* is everything the rest of jaxdem needs to know about one normal contact law.
+The integrators (`jaxdem.integrate.gear_solve`, the diffrax reference), one impact
+(`jaxdem.impact`), sweeps, the critical sticking velocity, calibration and the command line
+(`--model NAME`) use a model only through the methods below, so a new law is one new module — a
+`ContactModel` subclass and its force functions — plus its tests, registered under a name with
+`register_model`. Tomas' law (`"elastic"`, `"elastic-plastic"`, `jaxdem._tomas.TomasModel`) is
+the first implementation.
+
+A model describes a *hybrid system* in internal (dimensionless) units:
+
+- **coefficients** — `coefficients(params)` turns the SI parameter pytree into the law's
+  coefficients in internal units, and returns the SI value of those units (`Scales`), chosen so
+  that the numbers of an impact are of order one (float32 stays accurate);
+- **state** — the impact starts at the edge of the interaction range, `start(coeffs)`, with the
+  approach velocity; the state is a position $x$ (the model chooses it: an overlap, or an
+  elastic overlap), its rate $\dot x > 0$ approaching, the discrete *phase* (an int32; within a
+  phase the force is a smooth function of $(x, \dot x)$) and the *memory* (a pytree: the contact
+  history, e.g. the largest overlap);
+- **forces per phase** — `forces` returns the conservative and the dissipative part of the
+  normal force (repulsion positive); `mass` the effective mass. The motion is
+  $m\ddot x = -(F_{cons} + F_{diss})$;
+- **guards and jumps** — `guards` returns `n_guards` functions that fall through zero where the
+  phase ends (`event_guards` may make them one-sided for integrators that test signs at step
+  ends only), and `jump` the next phase, memory and state placed on the crossing;
+- **the end** — `is_apart(phase)`: the particle has left the range (detached); the stuck
+  criterion `escape_energy`, an upper bound on the energy with which the particle can ever
+  reach the exit, negative exactly when it never can (a definitive test, never a time window);
+- **time scales** — `contact_time` (the duration of a contact at an approach speed),
+  `step_size` (the base step of each phase) and `singular_time` (the time to a point where the
+  force is singular, where Gear grades its steps);
+- **the outcome** — `curve_potential` (the potential of the curve the particle is on, for the
+  energy balance), `overlap` (the overlap $h$ of a state), `extent` (the largest overlap),
+  `detachment_overlap`, `yielded`, `is_touching`, and `strain_limit` (the largest $h/R^{eff}$
+  inside the law's assumptions).
+
+Models are frozen dataclasses: hashable, so a model is a static argument of `jit` and one
+compiled function serves every parameter value.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import inspect
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+Array = jax.Array
+
+
+class Scales(NamedTuple):
+    """SI value of a model's internal units: length (m), force (N), time (s), mass (kg)."""
+
+    length: Array
+    force: Array
+    time: Array
+    mass: Array
+
+    @property
+    def velocity(self) -> Array:
+        return self.length / self.time
+
+    @property
+    def energy(self) -> Array:
+        return self.force * self.length
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactModel(abc.ABC):
+    """The contact-law interface (module docstring). Subclasses are frozen dataclasses whose
+    fields are the law's static options; every method works in internal units."""
+
+    #: Number of guard functions of every phase.
+    n_guards: ClassVar[int] = 2
+    #: $h_{max}/R^{eff}$ beyond which an impact leaves the law's assumptions (`Outcome.valid`).
+    strain_limit: ClassVar[float] = 0.1
+
+    # ---- identity and options
+
+    @property
+    @abc.abstractmethod
+    def name(self) -> str:
+        """The registered name of this model (`--model NAME`)."""
+
+    def options(self) -> dict[str, Any]:
+        """The static options of this model (its dataclass fields), for tables and JSON."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def named(cls, name: str, **options: Any) -> ContactModel:
+        """The registered model `name` with `options` (`register_model`), e.g.
+        `ContactModel.named("elastic-plastic", yield_law="printed")`."""
+        return make_model(name, **options)
+
+    # ---- parameters and the start
+
+    @abc.abstractmethod
+    def coefficients(self, params: Any) -> tuple[Any, Scales]:
+        """The law's coefficients in internal units, and the SI value of those units."""
+
+    @abc.abstractmethod
+    def start(self, coeffs: Any) -> tuple[Any, Array, Any]:
+        """`(phase, x, memory)` at the edge of the interaction range, where an impact starts."""
+
+    @abc.abstractmethod
+    def contact_time(self, coeffs: Any, v: Array) -> Array:
+        """The duration of a contact at approach speed `v`: the time scale of the steps."""
+
+    # ---- the dynamics, per phase
+
+    @abc.abstractmethod
+    def mass(self, coeffs: Any) -> Array:
+        """The effective mass (internal units)."""
+
+    @abc.abstractmethod
+    def forces(self, phase, x, v, memory, coeffs) -> tuple[Array, Array]:
+        """`(F_cons, F_diss)` in `phase`, each smooth in `(x, v)` within the phase."""
+
+    @abc.abstractmethod
+    def guards(self, phase, x, v, memory, coeffs) -> Array:
+        """Shape `(n_guards,)`: functions that fall through zero where the phase ends."""
+
+    def event_guards(self, phase, x, v, memory, coeffs) -> Array:
+        """`guards` for an integrator that tests signs at step ends only (the diffrax
+        reference): the same zeros, negative after a crossing that a plain guard would undo
+        within one step. By default the plain guards."""
+        return self.guards(phase, x, v, memory, coeffs)
+
+    @abc.abstractmethod
+    def jump(self, phase, index, x, v, memory, coeffs) -> tuple[Array, Array, Array, Any]:
+        """`(phase, x, v, memory)` after guard `index` crossed zero at `(x, v)`."""
+
+    @abc.abstractmethod
+    def is_apart(self, phase) -> Array:
+        """The particle has left the interaction range moving apart: detached."""
+
+    @abc.abstractmethod
+    def is_touching(self, phase) -> Array:
+        """The surfaces touch (for the contact time)."""
+
+    @abc.abstractmethod
+    def escape_energy(self, phase, x, v, memory, coeffs) -> Array:
+        """The stuck criterion: an upper bound on the energy with which the particle can ever
+        reach the exit of the range. Negative means stuck for good."""
+
+    def step_size(self, phase, x, v, memory, coeffs, dt_contact: Array, steps: int) -> Array:
+        """The base step of `phase`; by default the contact time over `steps`."""
+        return dt_contact * jnp.ones_like(x)
+
+    def singular_time(self, phase, x, v, memory, coeffs) -> Array:
+        """Time to a point where the force is singular (inf if none): Gear grades its steps
+        towards it."""
+        return jnp.full_like(x, jnp.inf)
+
+    # ---- the outcome
+
+    @abc.abstractmethod
+    def curve_potential(self, phase, x, memory, coeffs) -> Array:
+        """The potential, from the range edge, of the curve the particle is on: the energy
+        balance's conservative part is it plus the hysteresis loss (`Outcome.energy_plastic`)."""
+
+    def overlap(self, x, memory) -> Array:
+        """The overlap $h$ of a state (by default $x$ itself)."""
+        return x
+
+    def extent(self, phase, x, v, memory, coeffs, stuck) -> Array:
+        """The largest overlap of the impact; by default the overlap at the end."""
+        return jnp.maximum(self.overlap(x, memory), 0.0)
+
+    def detachment_overlap(self, memory) -> Array:
+        """$h_A$, where the contact opens again after plastic deformation (0 by default)."""
+        return jnp.zeros(())
+
+    def yielded(self, memory) -> Array:
+        """Whether the contact yielded (False by default)."""
+        return jnp.zeros((), dtype=bool)
+
+
+# ----------------------------------------------------------------------------------------------
+# The registry: `--model NAME` for every path.
+
+_REGISTRY: dict[str, Callable[..., ContactModel]] = {}
+
+
+def register_model(name: str, factory: Callable[..., ContactModel]) -> None:
+    """Make `factory(**options) -> ContactModel` available as `name` everywhere a model is
+    named: `jaxdem.impact(..., model=name)`, sweeps, v_cs, calibration, `--model name`."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a model name must be a non-empty string, got {name!r}")
+    _REGISTRY[name] = factory
+
+
+def model_names() -> tuple[str, ...]:
+    """The registered model names, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def make_model(name: str, **options: Any) -> ContactModel:
+    """The registered model `name` with `options` (options set to None take the default)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"model must be one of {model_names()}, got {name!r}")
+    factory = _REGISTRY[name]
+    given = {k: v for k, v in options.items() if v is not None}
+    accepted = inspect.signature(factory).parameters
+    if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
+        unknown = sorted(set(given) - set(accepted))
+        if unknown:
+            raise ValueError(f"model {name!r} takes no option {', '.join(unknown)}")
+    return factory(**given)
+
+
+def resolve_model(model: str | ContactModel, **options: Any) -> ContactModel:
+    """A `ContactModel` from a name (with its options) or a model instance (no options)."""
+    if isinstance(model, ContactModel):
+        given = sorted(k for k, v in options.items() if v is not None)
+        if given:
+            raise ValueError(f"options {given} go with a model name, not a model instance")
+        return model
+    return make_model(model, **options)
