@@ -1,9 +1,11 @@
-r"""Calibration: differentiate the impact and fit α_d (and more) to restitution data with optax.
+r"""Calibration: differentiate the impact and fit α_d (and more) to restitution data.
 
 The inverse problem of DEM practice: a measured restitution coefficient $e$ (or a curve
 $e(v_0)$) is given, the damping factor $\alpha_d$ (and possibly $F_{h0}$, $p_f$, ...) is not.
-jaxdem makes it a least-squares problem, minimised by L-BFGS (`optax.lbfgs`, zoom line search)
-on gradients taken *through* the jitted Gear integration.
+Derivatives are taken *through* the jitted Gear integration. One coefficient is one equation in
+one unknown: `calibrate_damping` solves $e(\alpha_d) = e^*$ by a bracketed Newton iteration
+(after checking that the target is reachable at all). A curve is a least-squares problem:
+`fit_restitution_curve` minimises it by L-BFGS (`optax.lbfgs`, zoom line search).
 
 The residuals $r_i(u) = e(v_{0,i}; p(u)) - e_i$ are differentiated in forward mode (one tangent
 per fitted parameter; `impact(..., autodiff="forward")`) and handed to optax through a
@@ -227,8 +229,8 @@ def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
 
 class DampingFit(NamedTuple):
     """Result of `calibrate_damping`: the fitted `alpha_d`, the `restitution` it gives, the
-    `iterations` and `loss` of L-BFGS, the loss `history`, and `converged`
-    ($|e - e^*| \\le$ `tol_restitution`).
+    Newton `iterations`, the `loss` $\\tfrac12(\\ln e - \\ln e^*)^2$ and its `history`, and
+    `converged` ($|e - e^*| \\le$ `tol_restitution`).
 
     `restitution_max` and `restitution_min` are the reachable range of $e$ over
     $0 \\le \\alpha_d \\le$ `ALPHA_MAX` (at $\\alpha_d = 0$ and at `ALPHA_MAX`), computed before
@@ -250,17 +252,37 @@ class DampingFit(NamedTuple):
 
 @functools.partial(jax.jit, static_argnums=(0, 4))
 def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array, max_iter: int):
-    def residual(u, data):
-        p, v, e_star = data
-        q = p._replace(alpha_d=_alpha_from(u[0]))
-        return jnp.stack([_log_restitution(_solve(config, q, v)["restitution"]) - jnp.log(e_star)])
+    r"""Solve $r(\alpha_d) = \ln e(\alpha_d) - \ln e^* = 0$ per lane by Newton's method, the
+    derivative by forward mode through the Gear integration, safeguarded by bisection in the
+    bracket $[0, \alpha_{max}]$ ($r(0) \ge 0 \ge r(\alpha_{max})$ for a reachable target). One
+    solve and its tangent per iteration; lanes stop when $|r| \le 10^{-12}$."""
+
+    def residual(alpha, p, v, e_star):
+        e = _solve(config, p._replace(alpha_d=alpha), v)["restitution"]
+        return _log_restitution(e) - jnp.log(e_star)
 
     def one(p, v, e_star):
-        u0 = jnp.stack([_alpha_to(p.alpha_d)])
-        fit = _lbfgs(residual, u0, (p, v, e_star), max_iter, 1e-24)
-        alpha = _alpha_from(fit.u[0])
+        def step(c):
+            alpha, lo, hi, i, r, hist = c
+            r, dr = jax.jvp(lambda a: residual(a, p, v, e_star), (alpha,), (jnp.ones_like(alpha),))
+            lo, hi = jnp.where(r >= 0, alpha, lo), jnp.where(r >= 0, hi, alpha)
+            ok = dr < 0  # e falls as damping grows: a rising or flat r (stuck) bisects
+            trial = alpha - r / jnp.where(ok, dr, -1.0)
+            inside = ok & (trial > lo) & (trial < hi)
+            alpha = jnp.where(inside, trial, 0.5 * (lo + hi))
+            return alpha, lo, hi, i + 1, r, hist.at[i].set(0.5 * r**2)
+
+        def running(c):
+            return (c[3] < max_iter) & ~(jnp.abs(c[4]) <= 1e-12)
+
+        zero = jnp.zeros_like(p.alpha_d)
+        start = jnp.clip(p.alpha_d, 0.0, ALPHA_MAX)
+        hist = jnp.full((max_iter,), jnp.inf, zero.dtype)
+        c0 = (start, zero, zero + ALPHA_MAX, jnp.asarray(0), zero + jnp.inf, hist)
+        alpha, _, _, n, _, hist = lax.while_loop(running, step, c0)
         e = _solve(config, p._replace(alpha_d=alpha), v)["restitution"]
-        return alpha, e, fit.iterations, fit.loss, fit.history
+        r = _log_restitution(e) - jnp.log(e_star)
+        return alpha, e, n, 0.5 * r**2, hist
 
     return jax.vmap(one)(params, v0, target)
 
@@ -307,8 +329,12 @@ def calibrate_damping(
 ) -> DampingFit:
     r"""The damping factor $\alpha_d$ at which an impact at `v0` (m/s) has restitution `target`.
 
-    Minimises $\tfrac12(e(\alpha_d) - e^*)^2$ by `optax.lbfgs` with gradients through the Gear
-    integration, from `alpha_d0`. `target` may be an array: every target is fitted in one
+    Solves $\ln e(\alpha_d) = \ln e^*$ from `alpha_d0` by Newton's method with the derivative
+    $\partial e/\partial\alpha_d$ taken through the Gear integration (forward mode),
+    safeguarded by bisection in the bracket $[0,$ `ALPHA_MAX`$]$ that the reachability check
+    guarantees: one equation in one unknown, so a root-finder, not a least-squares optimiser
+    (`fit_restitution_curve` fits several parameters with optax). `target` may be an array:
+    every target is fitted in one
     vmapped call (so may `v0`, broadcast against it). `params` defaults to `jaxdem.limestone()`
     (its `alpha_d` is ignored). Without adhesion the answer is the exact
     $\alpha_d = -\sqrt5\ln e/\sqrt{\ln^2e+\pi^2}$ (Antypov & Elliott 2011), independent of `v0`.

@@ -148,6 +148,220 @@ def _record_slot(buf: Array, index: Array, value: Array) -> Array:
     return buf.at[index].set(value, mode="drop")
 
 
+class _PhaseEnd(NamedTuple):
+    """Where one phase solve ended: time from its start, state (x, v, q), whether an event
+    triggered and which, the accepted steps, and (recording) the accepted steps' (t, y)."""
+
+    t: Array
+    y: tuple
+    hit: Array
+    index: Array
+    accepted: Array
+    steps: Any = None
+
+
+@dataclasses.dataclass(frozen=True)
+class _PhaseSolver:
+    """One phase of the hybrid system as a diffrax solve: the vector field, the event on the
+    guards (and the stop guard), the step bound, the solve and its forward sensitivity."""
+
+    system: Any
+    options: ReferenceOptions
+    stop_guard: Any
+    dtype: Any
+
+    @property
+    def tolerances(self) -> tuple[float, float]:
+        return self.options.tolerances(self.dtype)
+
+    @property
+    def solver(self):
+        return METHODS[self.options.method]()
+
+    @property
+    def root_finder(self):
+        rtol, atol = self.tolerances
+        return optx.Newton(rtol=rtol, atol=atol)
+
+    def vector_field(self, t, y, ctx):
+        phase, memory, args = ctx
+        x, v, _q = y
+        a = self.system.acceleration(phase, x, v, memory, args)
+        return (v, a, self.system.integrands(phase, x, v, memory, args))
+
+    def guards_of(self, ctx, y):
+        phase, memory, args = ctx
+        # One-sided where the system offers them (a guard that dips below zero and comes back
+        # within one step is invisible to sign tests at step ends).
+        event_guards = getattr(self.system, "event_guards", self.system.guards)
+        g = event_guards(phase, y[0], y[1], memory, args)
+        if self.stop_guard is not None:
+            g = jnp.concatenate([g, self.stop_guard(phase, y[0], y[1], memory, args)[None]])
+        return g
+
+    def event(self) -> diffrax.Event:
+        """One `diffrax.Event` with a condition per guard (down-crossings, located by Newton)."""
+
+        def cond_fn(j):
+            def fn(t, y, args, **kwargs):  # diffrax passes the solve's args by keyword
+                return self.guards_of(args, y)[j]
+
+            return fn
+
+        n_events = self.system.n_guards + (self.stop_guard is not None)
+        conds = [cond_fn(j) for j in range(n_events)]
+        return diffrax.Event(conds, root_finder=self.root_finder, direction=False)
+
+    def max_step(self, phase, memory, y0, args):
+        """The step bound of a phase's solve (`max_step_factor`), not differentiated."""
+        if self.options.max_step_factor is None:
+            return None
+        base = self.system.step_size(phase, y0[0], y0[1], memory, args)
+        return lax.stop_gradient(self.options.max_step_factor * jnp.asarray(base, self.dtype))
+
+    def controller(self, phase, memory, y0, args) -> diffrax.PIDController:
+        rtol, atol = self.tolerances
+        return diffrax.PIDController(
+            rtol=rtol, atol=atol, dtmax=self.max_step(phase, memory, y0, args)
+        )
+
+    def solve(self, phase, memory, y0, args) -> _PhaseEnd:
+        r"""Integrate one phase to its first event (or the end of its span). Without recording it
+        is called through `_phase_flow`, whose derivative is the flow's exact sensitivity."""
+        options, dtype = self.options, self.dtype
+        if options.record:
+            saveat = diffrax.SaveAt(
+                subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True)]
+            )
+        else:
+            saveat = diffrax.SaveAt(t1=True)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(self.vector_field),
+            self.solver,
+            t0=jnp.zeros((), dtype),
+            t1=jnp.asarray(options.phase_span, dtype),
+            dt0=None,
+            y0=y0,
+            args=(phase, memory, args),
+            saveat=saveat,
+            stepsize_controller=self.controller(phase, memory, y0, args),
+            event=self.event(),
+            adjoint=diffrax.ForwardMode(),
+            max_steps=options.max_steps_per_phase,
+            throw=False,
+        )
+        mask = jnp.stack(sol.event_mask)
+        # An event is where a guard triggered (even if Newton's stopping test, on round-off,
+        # did not pass: its last iterate is still the crossing).
+        hit = jnp.any(mask)
+        index = jnp.argmax(mask)
+        ts_end, ys_end = (sol.ts[0], sol.ys[0]) if options.record else (sol.ts, sol.ys)
+        y_end = jax.tree.map(lambda y: y[-1], ys_end)
+        steps = (sol.ts[1], sol.ys[1]) if options.record else None
+        accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
+        return _PhaseEnd(ts_end[-1], y_end, hit, index, accepted, steps)
+
+    def sensitivity(self, primals, tangents):
+        r"""Forward sensitivity of one phase: the variational equations
+        $\dot{\delta y} = \partial_y f\,\delta y + \partial_p f\,\delta p$ integrated with the
+        state (same solver, controller and event on the state), then the event-time correction
+        $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$ and
+        $\delta y(t^*) \mathrel{+}= f(y^*)\,\delta t^*$. This replaces differentiating
+        diffrax's interpolant-based event location, which is inaccurate (diffrax issue #729)."""
+        phase, memory, args, y0 = primals
+        _, d_memory, d_args, dy0 = tangents
+        options, dtype = self.options, self.dtype
+
+        def f(y, mem, a):
+            return self.vector_field(None, y, (phase, mem, a))
+
+        def augmented(t, yy, ctx):
+            y, dy = yy
+            fy, dfy = jax.jvp(f, (y, memory, args), (dy, d_memory, d_args))
+            return (fy, dfy)
+
+        # The primal exactly as without derivatives; the tangent from the variational equations
+        # integrated with the state by the same solver and controller, stopped by the same
+        # event on the state (so the tangent is taken at that solve's own crossing).
+        end = self.solve(phase, memory, y0, args)
+
+        # The tangent solve must follow the primal's path: it stops at the primal's event (the
+        # same guard, located on its own state) or, without one, at the primal's end time.
+        def aug_cond(t, y, args_, **kwargs):  # diffrax passes these by keyword
+            index_, hit_ = args_
+            g_ = self.guards_of((phase, memory, args), y[0])[index_]
+            return jnp.where(hit_, g_, jnp.ones_like(g_))
+
+        span = jnp.asarray(options.phase_span, dtype)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(augmented),
+            self.solver,
+            t0=jnp.zeros((), dtype),
+            t1=jnp.where(end.hit, span, jnp.maximum(end.t, jnp.finfo(dtype).tiny)),
+            dt0=None,
+            y0=(y0, dy0),
+            args=(end.index, end.hit),
+            saveat=diffrax.SaveAt(t1=True),
+            stepsize_controller=self.controller(phase, memory, y0, args),
+            event=diffrax.Event(aug_cond, root_finder=self.root_finder, direction=False),
+            max_steps=options.max_steps_per_phase,
+            throw=False,
+        )
+        y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
+        f_aug = f(y_aug, memory, args)
+
+        def g(y, mem, a):
+            return self.guards_of((phase, mem, a), y)[end.index]
+
+        _, dg = jax.jvp(g, (y_aug, memory, args), (dy_end, d_memory, d_args))
+        _, g_f = jax.jvp(lambda y: g(y, memory, args), (y_aug,), (f_aug,))
+        ok = end.hit & (g_f != 0)
+        dt = jnp.where(ok, -dg / jnp.where(ok, g_f, 1.0), 0.0)
+        dy_total = jax.tree.map(lambda d, fe: d + fe * dt, dy_end, f_aug)
+        zeros0 = np.zeros((), dtype=jax.dtypes.float0)
+        primal = (end.t, end.y, end.hit, end.index, end.accepted)
+        return primal, (dt, dy_total, zeros0, zeros0, zeros0)
+
+
+def _phase_flow(phases: _PhaseSolver):
+    """`_PhaseSolver.solve` without recording, as a function of (memory, args, y0) whose
+    derivative is the exact sensitivity of the flow to its event (`_PhaseSolver.sensitivity`)."""
+
+    @jax.custom_jvp
+    def flow(phase, memory, args, y0):
+        end = phases.solve(phase, memory, y0, args)
+        return end.t, end.y, end.hit, end.index, end.accepted
+
+    flow.defjvp(phases.sensitivity)
+    return flow
+
+
+def _record_phase(system, options, c: _PhaseLoop, end: _PhaseEnd, out: tuple, args) -> tuple:
+    """Write a phase's accepted steps and its end state (after the jump) to the buffers."""
+    out_t, out_x, out_v, out_phase, out_memory = out
+    ts_buf, xs_buf, vs_buf, os_buf = c.buffers
+    step_ts, (sx, sv, _) = end.steps
+    valid = step_ts < lax.stop_gradient(end.t)  # the accepted steps before the event (rest inf)
+    slot = jnp.where(valid, c.n_rec + 1 + jnp.cumsum(valid) - 1, -1)
+    slot = jnp.where(valid, slot, options.record_length)  # out of range: dropped
+    obs = jax.vmap(lambda x_, v_: system.observe(c.phase, x_, v_, c.memory, args))(
+        jnp.where(valid, sx, c.x), jnp.where(valid, sv, c.v)
+    )
+    ts_buf = ts_buf.at[slot].set(c.t + step_ts, mode="drop")
+    xs_buf = xs_buf.at[slot].set(sx, mode="drop")
+    vs_buf = vs_buf.at[slot].set(sv, mode="drop")
+    os_buf = os_buf.at[slot].set(obs, mode="drop")
+    last = c.n_rec + jnp.sum(valid) + 1
+    obs_end = system.observe(out_phase, out_x, out_v, out_memory, args)
+    buffers = (
+        _record_slot(ts_buf, last, out_t),
+        _record_slot(xs_buf, last, out_x),
+        _record_slot(vs_buf, last, out_v),
+        _record_slot(os_buf, last, obs_end),
+    )
+    return buffers, jnp.minimum(last, options.record_length - 1).astype(jnp.int32)
+
+
 def diffrax_solve(
     system: Any,
     x0: Array,
@@ -174,162 +388,10 @@ def diffrax_solve(
     x0 = jnp.asarray(x0, dtype)
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.asarray(phase0, jnp.int32)
-    rtol, atol = options.tolerances(dtype)
-    solver = METHODS[options.method]()
-    root_finder = optx.Newton(rtol=rtol, atol=atol)
-    n_int = system.n_integrands
-    n_events = system.n_guards + (stop_guard is not None)
+    phases = _PhaseSolver(system, options, stop_guard, dtype)
+    flow = _phase_flow(phases)
 
-    sg = lax.stop_gradient
-    event_guards = getattr(system, "event_guards", system.guards)
-
-    def vector_field(t, y, ctx):
-        phase, memory, args_ = ctx
-        x, v, _q = y
-        a = system.acceleration(phase, x, v, memory, args_)
-        return (v, a, system.integrands(phase, x, v, memory, args_))
-
-    term = diffrax.ODETerm(vector_field)
-
-    def guards_of(ctx, y):
-        phase, memory, args_ = ctx
-        # One-sided where the system offers them (a guard that dips below zero and comes back
-        # within one step is invisible to sign tests at step ends).
-        g = event_guards(phase, y[0], y[1], memory, args_)
-        if stop_guard is not None:
-            g = jnp.concatenate([g, stop_guard(phase, y[0], y[1], memory, args_)[None]])
-        return g
-
-    def cond_fn(j):
-        def fn(t, y, args, **kwargs):  # diffrax passes the solve's args by keyword
-            return guards_of(args, y)[j]
-
-        return fn
-
-    event = diffrax.Event(
-        [cond_fn(j) for j in range(n_events)], root_finder=root_finder, direction=False
-    )
-
-    def max_step(phase, memory, y0, args_):
-        """The step bound of a phase's solve (`max_step_factor`), not differentiated."""
-        if options.max_step_factor is None:
-            return None
-        base = system.step_size(phase, y0[0], y0[1], memory, args_)
-        return sg(options.max_step_factor * jnp.asarray(base, dtype))
-
-    def solve_phase(phase, memory, y0, args=args):
-        r"""Integrate one phase to its first event (or the end of its span). Without recording it
-        is called through `phase_flow`, whose derivative is the flow's exact sensitivity."""
-        ctx = (phase, memory, args)
-        controller = diffrax.PIDController(
-            rtol=rtol, atol=atol, dtmax=max_step(phase, memory, y0, args)
-        )
-        common = dict(
-            terms=term,
-            solver=solver,
-            t0=jnp.zeros((), dtype),
-            dt0=None,
-            stepsize_controller=controller,
-            max_steps=options.max_steps_per_phase,
-            throw=False,
-        )
-        if options.record:
-            saveat = diffrax.SaveAt(
-                subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True)]
-            )
-        else:
-            saveat = diffrax.SaveAt(t1=True)
-        sol = diffrax.diffeqsolve(
-            t1=jnp.asarray(options.phase_span, dtype),
-            y0=y0,
-            args=ctx,
-            saveat=saveat,
-            event=event,
-            adjoint=diffrax.ForwardMode(),
-            **common,
-        )
-        mask = jnp.stack(sol.event_mask)
-        # An event is where a guard triggered (even if Newton's stopping test, on round-off,
-        # did not pass: its last iterate is still the crossing).
-        hit = jnp.any(mask)
-        index = jnp.argmax(mask)
-        ts_end, ys_end = (sol.ts[0], sol.ys[0]) if options.record else (sol.ts, sol.ys)
-        y_end = jax.tree.map(lambda y: y[-1], ys_end)
-        steps = (sol.ts[1], sol.ys[1]) if options.record else None
-        accepted = jnp.asarray(sol.stats["num_accepted_steps"], jnp.int32)
-        return ts_end[-1], y_end, hit, index, accepted, steps
-
-    def phase_flow(phase, memory, args_, y0):
-        """`solve_phase` without recording, as a function of (memory, args, y0) whose
-        derivative is the exact sensitivity of the flow to its event (see `_flow_jvp`)."""
-        t_end, y_end, hit, index, accepted, _ = solve_phase(phase, memory, y0, args_)
-        return t_end, y_end, hit, index, accepted
-
-    phase_flow = jax.custom_jvp(phase_flow)
-
-    @phase_flow.defjvp
-    def _flow_jvp(primals, tangents):
-        r"""Forward sensitivity of one phase: the variational equations
-        $\dot{\delta y} = \partial_y f\,\delta y + \partial_p f\,\delta p$ integrated with the
-        state (same solver, controller and event on the state), then the event-time correction
-        $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$ and
-        $\delta y(t^*) \mathrel{+}= f(y^*)\,\delta t^*$. This replaces differentiating
-        diffrax's interpolant-based event location, which is inaccurate (diffrax issue #729)."""
-        phase, memory, args_, y0 = primals
-        _, d_memory, d_args, dy0 = tangents
-
-        def f(y, mem, a):
-            return vector_field(None, y, (phase, mem, a))
-
-        def augmented(t, yy, ctx):
-            y, dy = yy
-            fy, dfy = jax.jvp(f, (y, memory, args_), (dy, d_memory, d_args))
-            return (fy, dfy)
-
-        # The primal exactly as without derivatives; the tangent from the variational equations
-        # integrated with the state by the same solver and controller, stopped by the same
-        # event on the state (so the tangent is taken at that solve's own crossing).
-        t_end, y_end, hit, index, accepted, _ = solve_phase(phase, memory, y0, args_)
-
-        # The tangent solve must follow the primal's path: it stops at the primal's event (the
-        # same guard, located on its own state) or, without one, at the primal's end time.
-        def aug_cond(t, y, args, **kwargs):  # diffrax passes these by keyword
-            index_, hit_ = args
-            g_ = guards_of((phase, memory, args_), y[0])[index_]
-            return jnp.where(hit_, g_, jnp.ones_like(g_))
-
-        dtmax = max_step(phase, memory, y0, args_)
-        span = jnp.asarray(options.phase_span, dtype)
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(augmented),
-            solver,
-            t0=jnp.zeros((), dtype),
-            t1=jnp.where(hit, span, jnp.maximum(t_end, jnp.finfo(dtype).tiny)),
-            dt0=None,
-            y0=(y0, dy0),
-            args=(index, hit),
-            saveat=diffrax.SaveAt(t1=True),
-            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, dtmax=dtmax),
-            event=diffrax.Event(aug_cond, root_finder=root_finder, direction=False),
-            max_steps=options.max_steps_per_phase,
-            throw=False,
-        )
-        y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
-        f_aug = f(y_aug, memory, args_)
-
-        def g(y, mem, a):
-            return guards_of((phase, mem, a), y)[index]
-
-        _, dg = jax.jvp(g, (y_aug, memory, args_), (dy_end, d_memory, d_args))
-        _, g_f = jax.jvp(lambda y: g(y, memory, args_), (y_aug,), (f_aug,))
-        ok = hit & (g_f != 0)
-        dt = jnp.where(ok, -dg / jnp.where(ok, g_f, 1.0), 0.0)
-        dy_total = jax.tree.map(lambda d, fe: d + fe * dt, dy_end, f_aug)
-        float0 = jax.dtypes.float0
-        zeros0 = np.zeros((), dtype=float0)
-        return (t_end, y_end, hit, index, accepted), (dt, dy_total, zeros0, zeros0, zeros0)
-
-    q0 = jnp.zeros((n_int,), dtype)
+    q0 = jnp.zeros((system.n_integrands,), dtype)
     status0 = system.status(phase0, x0, v0, memory0, args).astype(jnp.int32)
     t0 = jnp.zeros((), dtype)
     if options.record:
@@ -350,60 +412,28 @@ def diffrax_solve(
         return (c.status == RUNNING) & (c.k < options.max_phases)
 
     def body(c: _PhaseLoop) -> _PhaseLoop:
-        t, x, v, q, phase, memory, bufs, n_rec = (
-            c.t,
-            c.x,
-            c.v,
-            c.q,
-            c.phase,
-            c.memory,
-            c.buffers,
-            c.n_rec,
-        )
+        y0 = (c.x, c.v, c.q)
         if options.record:
-            t_end, (x_end, v_end, q_end), hit, index, accepted, steps = solve_phase(
-                phase, memory, (x, v, q)
-            )
+            end = phases.solve(c.phase, c.memory, y0, args)
         else:
-            t_end, (x_end, v_end, q_end), hit, index, accepted = phase_flow(
-                phase, memory, args, (x, v, q)
-            )
-            steps = None
+            end = _PhaseEnd(*flow(c.phase, c.memory, args, y0))
+        x_end, v_end, q_end = end.y
         new_phase, x_jump, v_jump, new_memory = system.jump(
-            phase, jnp.minimum(index, system.n_guards - 1), x_end, v_end, memory, args
+            c.phase, jnp.minimum(end.index, system.n_guards - 1), x_end, v_end, c.memory, args
         )
-        jumps = hit & (index < system.n_guards)
-        stops = hit & (index >= system.n_guards)
-        out_phase = jnp.where(jumps, new_phase, phase).astype(jnp.int32)
+        jumps = end.hit & (end.index < system.n_guards)
+        stops = end.hit & (end.index >= system.n_guards)
+        out_phase = jnp.where(jumps, new_phase, c.phase).astype(jnp.int32)
         out_x = jnp.where(jumps, x_jump, x_end)
         out_v = jnp.where(jumps, v_jump, v_end)
-        out_memory = jax.tree.map(lambda p, q_: jnp.where(jumps, p, q_), new_memory, memory)
+        out_memory = jax.tree.map(lambda p, q_: jnp.where(jumps, p, q_), new_memory, c.memory)
         out_status = system.status(out_phase, out_x, out_v, out_memory, args).astype(jnp.int32)
         out_status = jnp.where(stops, jnp.int32(stop_status), out_status)
-        out_t = t + t_end
+        out_t = c.t + end.t
+        buffers, n_rec = c.buffers, c.n_rec
         if options.record:
-            ts_buf, xs_buf, vs_buf, os_buf = bufs
-            step_ts, (sx, sv, _) = steps
-            valid = step_ts < lax.stop_gradient(
-                t_end
-            )  # the accepted steps before the event (rest are inf)
-            slot = jnp.where(valid, n_rec + 1 + jnp.cumsum(valid) - 1, -1)
-            slot = jnp.where(valid, slot, options.record_length)  # out of range: dropped
-            obs = jax.vmap(lambda x_, v_: system.observe(phase, x_, v_, memory, args))(
-                jnp.where(valid, sx, x), jnp.where(valid, sv, v)
-            )
-            ts_buf = ts_buf.at[slot].set(t + step_ts, mode="drop")
-            xs_buf = xs_buf.at[slot].set(sx, mode="drop")
-            vs_buf = vs_buf.at[slot].set(sv, mode="drop")
-            os_buf = os_buf.at[slot].set(obs, mode="drop")
-            last = n_rec + jnp.sum(valid) + 1
-            obs_end = system.observe(out_phase, out_x, out_v, out_memory, args)
-            ts_buf = _record_slot(ts_buf, last, out_t)
-            xs_buf = _record_slot(xs_buf, last, out_x)
-            vs_buf = _record_slot(vs_buf, last, out_v)
-            os_buf = _record_slot(os_buf, last, obs_end)
-            bufs = (ts_buf, xs_buf, vs_buf, os_buf)
-            n_rec = jnp.minimum(last, options.record_length - 1).astype(jnp.int32)
+            out = (out_t, out_x, out_v, out_phase, out_memory)
+            buffers, n_rec = _record_phase(system, options, c, end, out, args)
         return _PhaseLoop(
             t=out_t,
             x=out_x,
@@ -413,9 +443,9 @@ def diffrax_solve(
             memory=out_memory,
             status=out_status,
             k=c.k + 1,
-            n_steps=c.n_steps + accepted,
+            n_steps=c.n_steps + end.accepted,
             n_rec=n_rec,
-            buffers=bufs,
+            buffers=buffers,
         )
 
     end = lax.while_loop(cond, body, carry0)

@@ -9,14 +9,14 @@ r"""The paper's experiments: Jasevičius, Kačianauskas & Tomas (2009), reproduc
   `PAPER_XI`, `MM_PER_MIN`.
 """
 
+from ._paper import MM_PER_MIN as MM_PER_MIN
+from ._paper import PAPER_ALPHAS as PAPER_ALPHAS
+from ._paper import PAPER_XI as PAPER_XI
+from ._paper import R_PAPER as R_PAPER
+from ._paper import V_FAST as V_FAST
+from ._paper import V_SLOW as V_SLOW
+from ._paper import adhesive_equilibrium as adhesive_equilibrium
+from ._paper import fig5_data as fig5_data
+from ._paper import ringing as ringing
 from ._plotting import plot_fig5 as plot_fig5
-from ._reproduce import MM_PER_MIN as MM_PER_MIN
-from ._reproduce import PAPER_ALPHAS as PAPER_ALPHAS
-from ._reproduce import PAPER_XI as PAPER_XI
-from ._reproduce import R_PAPER as R_PAPER
-from ._reproduce import V_FAST as V_FAST
-from ._reproduce import V_SLOW as V_SLOW
-from ._reproduce import adhesive_equilibrium as adhesive_equilibrium
-from ._reproduce import fig5_data as fig5_data
 from ._reproduce import reproduce as reproduce
-from ._reproduce import ringing as ringing

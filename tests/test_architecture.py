@@ -24,7 +24,7 @@ LAYERS = [
     {"_tomas", "_system"},
     {"_impact"},
     {"_tables", "_sweep", "_vcs", "_calibrate"},
-    {"_plotting", "_reproduce"},
+    {"_plotting", "_paper", "_report", "_reproduce"},
     {"_cli_common", "_cli_sweep", "_cli_reproduce", "_cli"},
     {"contact", "integrate", "paper", "__init__"},
 ]
