@@ -13,6 +13,8 @@ Data flows one way (docs/architecture.md): parameters (`Params`, `limestone`) â†
 
 from . import contact as contact
 from . import integrate as integrate
+from ._cache import default_cache_dir as default_cache_dir
+from ._cache import enable_compilation_cache as enable_compilation_cache
 from ._calibrate import CurveFit as CurveFit
 from ._calibrate import DampingFit as DampingFit
 from ._calibrate import Sensitivity as Sensitivity
@@ -61,5 +63,9 @@ from ._vcs import VcsStatus as VcsStatus
 from ._vcs import critical_sticking_velocity as critical_sticking_velocity
 from ._vcs import sticking_velocity_estimate as sticking_velocity_estimate
 from ._version import __version__ as __version__
+
+# Compile once per machine: JAX's persistent compilation cache in the user's cache folder
+# (`JAXDEM_COMPILATION_CACHE=off` switches it off; a cache folder JAX already has is kept).
+enable_compilation_cache()
 
 __all__ = [name for name in dir() if not name.startswith("_")]

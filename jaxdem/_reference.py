@@ -268,7 +268,7 @@ class _PhaseSolver:
         $\delta t^* = -(\nabla g\cdot\delta y + \partial_p g\,\delta p)/(\nabla g\cdot f)$ and
         $\delta y(t^*) \mathrel{+}= f(y^*)\,\delta t^*$. This replaces differentiating
         diffrax's interpolant-based event location, which is inaccurate (diffrax issue #729)."""
-        phase, memory, args, y0 = primals
+        phase, memory, args_, y0 = primals
         _, d_memory, d_args, dy0 = tangents
         options, dtype = self.options, self.dtype
 
@@ -277,19 +277,19 @@ class _PhaseSolver:
 
         def augmented(t, yy, ctx):
             y, dy = yy
-            fy, dfy = jax.jvp(f, (y, memory, args), (dy, d_memory, d_args))
+            fy, dfy = jax.jvp(f, (y, memory, args_), (dy, d_memory, d_args))
             return (fy, dfy)
 
         # The primal exactly as without derivatives; the tangent from the variational equations
         # integrated with the state by the same solver and controller, stopped by the same
         # event on the state (so the tangent is taken at that solve's own crossing).
-        end = self.solve(phase, memory, y0, args)
+        end = self.solve(phase, memory, y0, args_)
 
         # The tangent solve must follow the primal's path: it stops at the primal's event (the
         # same guard, located on its own state) or, without one, at the primal's end time.
-        def aug_cond(t, y, args_, **kwargs):  # diffrax passes these by keyword
-            index_, hit_ = args_
-            g_ = self.guards_of((phase, memory, args), y[0])[index_]
+        def aug_cond(t, y, args, **kwargs):  # diffrax passes `args` by keyword
+            index_, hit_ = args
+            g_ = self.guards_of((phase, memory, args_), y[0])[index_]
             return jnp.where(hit_, g_, jnp.ones_like(g_))
 
         span = jnp.asarray(options.phase_span, dtype)
@@ -302,19 +302,19 @@ class _PhaseSolver:
             y0=(y0, dy0),
             args=(end.index, end.hit),
             saveat=diffrax.SaveAt(t1=True),
-            stepsize_controller=self.controller(phase, memory, y0, args),
+            stepsize_controller=self.controller(phase, memory, y0, args_),
             event=diffrax.Event(aug_cond, root_finder=self.root_finder, direction=False),
             max_steps=options.max_steps_per_phase,
             throw=False,
         )
         y_aug, dy_end = jax.tree.map(lambda z: z[-1], sol.ys)
-        f_aug = f(y_aug, memory, args)
+        f_aug = f(y_aug, memory, args_)
 
         def g(y, mem, a):
             return self.guards_of((phase, mem, a), y)[end.index]
 
-        _, dg = jax.jvp(g, (y_aug, memory, args), (dy_end, d_memory, d_args))
-        _, g_f = jax.jvp(lambda y: g(y, memory, args), (y_aug,), (f_aug,))
+        _, dg = jax.jvp(g, (y_aug, memory, args_), (dy_end, d_memory, d_args))
+        _, g_f = jax.jvp(lambda y: g(y, memory, args_), (y_aug,), (f_aug,))
         ok = end.hit & (g_f != 0)
         dt = jnp.where(ok, -dg / jnp.where(ok, g_f, 1.0), 0.0)
         dy_total = jax.tree.map(lambda d, fe: d + fe * dt, dy_end, f_aug)

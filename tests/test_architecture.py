@@ -19,7 +19,7 @@ PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "jaxdem"
 
 #: Layers, lowest first. A module may import modules of its own layer or below only.
 LAYERS = [
-    {"_version", "_params", "_model"},
+    {"_version", "_cache", "_params", "_model"},
     {"_contact", "_gear", "_reference", "_chunks", "_grids"},
     {"_tomas", "_system"},
     {"_impact"},
