@@ -563,3 +563,178 @@ def gear_solve(
         empty = jnp.zeros((0,), dtype)
         traj = (empty, empty, empty, empty)
     return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, k.q, *traj)
+
+
+# ----------------------------------------------------------------------------------------------
+# The batched solve: screen every lane cheaply, land only the few that need it.
+
+
+def needs_landing(system, k: _Carry, r, dt, g, g_new, args) -> Array:
+    """Whether a step may hold a guard crossing: a guard that starts $\\ge 0$ and ends $< 0$,
+    or one that falls at the start of the step and rises at its end (an interior minimum, the
+    only way it can dip below zero and return). Two slopes per guard along the step's
+    polynomial; `locate_crossing` does the rest, for the lanes this flags."""
+
+    def slope(theta, j):
+        def guard(th):
+            return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)[j]
+
+        return jax.jvp(guard, (theta,), (jnp.ones_like(theta),))[1]
+
+    one = jnp.ones_like(dt)
+    flags = []
+    for j in range(system.n_guards):
+        dips = (slope(0.0 * one, j) < 0) & (slope(one, j) > 0)
+        flags.append((g[j] >= 0) & ((g_new[j] < 0) | dips))
+    return jnp.any(jnp.stack(flags))
+
+
+def _ordinary_end(k: _Carry, r_new, dt) -> _StepEnd:
+    """The end of a step that crossed nothing: the corrected step, nodes backward on it."""
+    nodes_x, nodes_v = [], []
+    for s in _GL_NODES:
+        xb, vb = _taylor(r_new, s - 1.0, dt)
+        nodes_x.append(xb)
+        nodes_v.append(vb)
+    return _StepEnd(
+        r=r_new,
+        dt=dt,
+        dt_base=k.dt_base,
+        t_phase=k.t_phase,
+        tau=k.tau + dt,
+        phase=k.phase,
+        memory=k.memory,
+        h_step=dt,
+        nodes=(nodes_x, nodes_v),
+    )
+
+
+def gear_solve_batch(
+    system: HybridSystem,
+    x0: Array,
+    v0: Array,
+    phase0: Array,
+    memory0: Any,
+    args: Any,
+    options: GearOptions = GearOptions(),
+    landing_lanes: int | None = None,
+) -> GearSolution:
+    r"""`gear_solve` over a batch of independent lanes (every input has a leading lane axis),
+    written over the batch so that the common step stays cheap.
+
+    Every iteration, every running lane takes its graded step, predicts and corrects, and
+    evaluates its guards at both ends; `needs_landing` flags the few lanes whose step may hold
+    a crossing. Only those are *landed* (`first_crossing`, `land`: the event locator, the jump
+    and the restart, the expensive part): up to `landing_lanes` of them per iteration
+    (default an eighth of the lanes) are gathered into a fixed-size buffer, landed, and
+    scattered back; a flagged lane that finds the buffer full keeps its state and takes the same
+    step again next iteration, so results do not depend on the buffer's size. When no lane is
+    flagged the landing is skipped altogether (`lax.cond`), which makes one lane alone cheap
+    too. `locate_events=False` and recording are not supported here (use `gear_solve` under
+    `vmap` or `lax.map`). Returns a `GearSolution` with a lane axis.
+    """
+    if not options.locate_events or options.record:
+        raise ValueError("gear_solve_batch needs locate_events=True and record=False")
+    n_lanes = jnp.shape(x0)[0]
+    capacity = max(1, -(-n_lanes // 8)) if landing_lanes is None else int(landing_lanes)
+    capacity = min(capacity, n_lanes)
+    dtype = jnp.result_type(x0, v0)
+    x0 = jnp.asarray(x0, dtype)
+    v0 = jnp.asarray(v0, dtype)
+    phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_lanes,))
+    c = jnp.asarray(options.corrector, dtype).reshape((6,))
+    lanes = jax.vmap
+
+    def init(x0_, v0_, phase0_, memory0_, args_):
+        dt_base0 = system.step_size(phase0_, x0_, v0_, memory0_, args_).astype(dtype)
+        dt0 = options.min_fraction * dt_base0
+        t0 = jnp.zeros((), dtype)
+        return _Carry(
+            t_phase=t0,
+            tau=t0,
+            r=_restart(system, phase0_, x0_, v0_, memory0_, args_, dt0),
+            dt=dt0,
+            dt_base=dt_base0,
+            phase=phase0_,
+            memory=memory0_,
+            status=system.status(phase0_, x0_, v0_, memory0_, args_).astype(jnp.int32),
+            n=jnp.zeros((), jnp.int32),
+            q=jnp.zeros((system.n_integrands,), dtype),
+            buffers=(),
+        )
+
+    carry = lanes(init)(x0, v0, phase0, memory0, args)
+
+    def cheap(k: _Carry, args_):
+        """A lane's step up to the screen: step size, predict, evaluate, correct, guards."""
+        x, v = k.r[0], k.r[1] / k.dt
+        g = system.guards(k.phase, x, v, k.memory, args_)
+        dt = graded_step(system, k, args_, options)
+        r = _rescale(k.r, dt / k.dt)
+        p = _predict(r)
+        a_new = system.acceleration(k.phase, p[0], p[1] / dt, k.memory, args_)
+        r_new = p + c * (a_new * dt**2 / 2 - p[2])
+        g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args_)
+        flag = needs_landing(system, k, r, dt, g, g_new, args_)
+        return r, dt, r_new, g, g_new, flag
+
+    def landed(k: _Carry, r, dt, r_new, g, g_new, args_) -> _StepEnd:
+        crossing = first_crossing(system, k, r, dt, g, g_new, args_)
+        return land(system, k, r, r_new, dt, crossing, args_, options)
+
+    def finish(k: _Carry, end: _StepEnd, advance, args_) -> _Carry:
+        q = k.q + quadrature(system, k.phase, k.memory, end.nodes, end.h_step, args_)
+        x_out, v_out = end.r[0], end.r[1] / end.dt
+        status = system.status(end.phase, x_out, v_out, end.memory, args_).astype(jnp.int32)
+        new = _Carry(
+            end.t_phase, end.tau, end.r, end.dt, end.dt_base, end.phase, end.memory,
+            status, k.n + 1, q, (),
+        )  # fmt: skip
+        return jax.tree.map(lambda a, b: jnp.where(advance, a, b), new, k)
+
+    def take(tree, idx):
+        return jax.tree.map(lambda a: jnp.take(a, idx, axis=0), tree)
+
+    def body(k: _Carry) -> _Carry:
+        active = (k.status == RUNNING) & (k.n < options.max_steps)
+        r, dt, r_new, g, g_new, flag = lanes(cheap)(k, args)
+        flag = flag & active
+        ends = lanes(_ordinary_end)(k, r_new, dt)
+
+        def with_landing(ends):
+            idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
+            safe = jnp.minimum(idx, n_lanes - 1)
+            sub = lanes(landed)(
+                take(k, safe), r[safe], dt[safe], r_new[safe], g[safe], g_new[safe],
+                take(args, safe),
+            )  # fmt: skip
+            return jax.tree.map(lambda all_, part: all_.at[idx].set(part, mode="drop"), ends, sub)
+
+        ends = lax.cond(jnp.any(flag), with_landing, lambda e: e, ends)
+        # Which flagged lanes were landed this iteration (the rest wait for the next one).
+        idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
+        served = jnp.zeros((n_lanes,), bool).at[idx].set(True, mode="drop")
+        advance = active & (~flag | served)
+        return lanes(finish)(k, ends, advance, args)
+
+    def running(k: _Carry):
+        return jnp.any((k.status == RUNNING) & (k.n < options.max_steps))
+
+    k = lax.while_loop(running, body, carry)
+
+    def end_of(k_: _Carry, args_):
+        status = jnp.where(k_.status == RUNNING, MAX_STEPS_REACHED, k_.status)
+        x_end, v_end = k_.r[0], k_.r[1] / k_.dt
+        t_end = k_.t_phase + k_.tau
+        q = k_.q
+        stop_guard = getattr(system, "stop_guard", None)
+        if stop_guard is not None:
+            inside = (status != MAX_STEPS_REACHED) & (k_.tau > 0)
+            x_end, v_end, back, dq = land_on_stop(system, stop_guard, k_, args_, inside)
+            t_end, q = t_end - back, q - dq
+        empty = jnp.zeros((0,), dtype)
+        return GearSolution(
+            t_end, x_end, v_end, k_.phase, k_.memory, status, k_.n, q, empty, empty, empty, empty
+        )
+
+    return lanes(end_of)(k, args)

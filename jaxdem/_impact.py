@@ -24,10 +24,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._gear import GearOptions, gear_solve
+from ._gear import GearOptions, gear_solve, gear_solve_batch
 from ._model import ContactModel, resolve_model
 from ._params import Params, check_params, check_velocity
-from ._system import STATUS_NAMES, Status, reference_options, reference_solve, setup  # noqa: F401
+from ._system import (  # noqa: F401
+    STATUS_NAMES,
+    ImpactSystem,
+    Status,
+    reference_options,
+    reference_solve,
+    setup,
+)
 
 Array = jax.Array
 
@@ -150,18 +157,43 @@ class ImpactConfig:
 
 def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     """One impact of scalar parameters; every output a float array (for `custom_vjp`)."""
-    model = config.model
-    impact_ = setup(model, params, v0, config.steps_per_contact)
-    system, args, scales, law = impact_.system, impact_.args, impact_.scales, impact_.args.law
+    impact_ = setup(config.model, params, v0, config.steps_per_contact)
     if config.solver == "gear":
         sol = gear_solve(
-            system, impact_.x, impact_.v, impact_.phase, impact_.memory, args, config.gear_options
+            impact_.system,
+            impact_.x,
+            impact_.v,
+            impact_.phase,
+            impact_.memory,
+            impact_.args,
+            config.gear_options,
         )
     else:
         gear = config.gear_options
         options = reference_options(config.steps_per_contact, gear.record, gear.max_steps + 1)
         sol = reference_solve(impact_, options)
-    v = impact_.v
+    return _outcome(config, params, impact_.args, impact_.scales, impact_.v, sol)
+
+
+def _solve_batch(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
+    """Every impact of 1-D lanes by `gear_solve_batch`: the cheap common step for every lane,
+    the landing only for the lanes that need it (same results as `_solve` lane by lane)."""
+    system = ImpactSystem(config.model, config.steps_per_contact)
+
+    def start(p, v):
+        one = setup(config.model, p, v, config.steps_per_contact)
+        return one.args, one.scales, one.phase, one.x, one.v, one.memory
+
+    args, scales, phase, x, v, memory = jax.vmap(start)(params, v0)
+    sol = gear_solve_batch(system, x, v, phase, memory, args, config.gear_options)
+    return jax.vmap(functools.partial(_outcome, config))(params, args, scales, v, sol)
+
+
+def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict[str, Array]:
+    """The `Outcome` fields (float arrays, SI) of one solved impact."""
+    model = config.model
+    law = args.law
+    system = ImpactSystem(model, config.steps_per_contact)
     memory = sol.memory
     # Leaving the range means moving apart (hdot < 0); an exit landed otherwise would be a
     # numerical failure, reported as undecided rather than as a negative restitution.
@@ -229,6 +261,24 @@ def _solve_bwd(config, residuals, cotangents):
 _solve_differentiable.defvjp(_solve_fwd, _solve_bwd)
 
 
+@functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
+def _solve_batch_differentiable(config: ImpactConfig, params: Params, v0: Array):
+    return _solve_batch(config, params, v0)
+
+
+def _solve_batch_fwd(config, params, v0):
+    return _solve_batch(config, params, v0), (params, v0)
+
+
+def _solve_batch_bwd(config, residuals, cotangents):
+    # Lane by lane, the forward-mode Jacobian of the per-lane solve (as `_solve_bwd`).
+    params, v0 = residuals
+    return jax.vmap(functools.partial(_solve_bwd, config))((params, v0), cotangents)
+
+
+_solve_batch_differentiable.defvjp(_solve_batch_fwd, _solve_batch_bwd)
+
+
 @functools.partial(jax.jit, static_argnums=(0,))
 def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     """The solve vmapped over the flattened broadcast of all inputs."""
@@ -238,12 +288,16 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str
     solve = functools.partial(
         _solve_differentiable if config.autodiff == "reverse" else _solve, config
     )
+    params, v0 = Params(*flat[:-1]), flat[-1]
     if config.trajectory:
         # A trajectory buffer written at a per-lane step index is copied whole at every step
         # under vmap; one lane after another (lax.map) writes it in place.
-        out = jax.lax.map(lambda a: solve(*a), (Params(*flat[:-1]), flat[-1]))
+        out = jax.lax.map(lambda a: solve(*a), (params, v0))
+    elif config.solver == "gear" and config.locate_events:
+        batch = _solve_batch_differentiable if config.autodiff == "reverse" else _solve_batch
+        out = batch(config, params, v0)
     else:
-        out = jax.vmap(solve)(Params(*flat[:-1]), flat[-1])
+        out = jax.vmap(solve)(params, v0)
     return {k: o.reshape(shape + o.shape[1:]) for k, o in out.items()}
 
 

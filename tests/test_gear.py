@@ -178,3 +178,26 @@ def test_record_writes_one_entry():
     assert float(ts[2]) == 0.5 and float(xs[2]) == 1.5 and float(vs[2]) == -3.0
     np.testing.assert_array_equal(np.asarray(os_[2]), [1.5, -6.0])
     assert float(jnp.sum(jnp.abs(ts))) == 0.5  # nothing else written
+
+
+@pytest.mark.parametrize("landing_lanes", [1, 3, 8])
+def test_batched_solve_lands_the_same_steps_whatever_its_buffer(landing_lanes):
+    """`gear_solve_batch` (cheap screen for every lane, landing for the flagged ones, a flagged
+    lane that finds the buffer full retries next iteration) gives, lane for lane, what
+    `gear_solve` under `vmap` gives: the same steps, the same crossing, the exact e."""
+    from jaxdem._gear import gear_solve_batch
+
+    n = 8
+    dt = jnp.geomspace(0.002, 0.03, n)
+    x0, v0 = jnp.full((n,), -0.3), jnp.linspace(0.5, 2.0, n)
+    args = (jnp.full((n,), K), jnp.full((n,), C), dt)
+    one = jax.vmap(lambda x, v, a: gear_solve(SpringDashpot(), x, v, FLIGHT, (), a))(x0, v0, args)
+    batch = jax.jit(
+        lambda x, v, a: gear_solve_batch(
+            SpringDashpot(), x, v, FLIGHT, jnp.zeros((n, 0)), a, landing_lanes=landing_lanes
+        )
+    )(x0, v0, args)
+    np.testing.assert_array_equal(np.asarray(batch.n_steps), np.asarray(one.n_steps))
+    np.testing.assert_allclose(np.asarray(batch.v), np.asarray(one.v), rtol=1e-13, atol=0)
+    np.testing.assert_allclose(np.asarray(batch.integrals), np.asarray(one.integrals), rtol=1e-12)
+    np.testing.assert_allclose(-np.asarray(batch.v) / np.asarray(v0), EXACT_E, rtol=1e-6)

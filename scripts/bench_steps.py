@@ -1,0 +1,90 @@
+"""Time per lane per Gear iteration, lane by lane (`vmap` of one impact) against the batched solve.
+
+The table of issue 12: float64, elastic limestone impacts, 100 steps per contact time, v0
+0.05-5 m/s, R_eff 0.1-1 um (shuffled), for 1, 64, 1024 and 8192 lanes, in one run:
+
+- "vmap": the per-lane solve (`jaxdem._impact._solve`) under `jax.vmap`, every lane doing the
+  event locator, the jump and the restart at every step (the solve before the batched one);
+- "batch": `jaxdem.impact`, i.e. `gear_solve_batch`, which screens every lane cheaply and lands
+  only the lanes whose step may hold a crossing.
+
+Also the bytes per lane of the batched solve's loop state (at 8192 lanes), and both paths'
+largest difference in e.
+
+    python scripts/bench_steps.py            # 1, 64, 1024, 8192 lanes
+    python scripts/bench_steps.py --smoke    # 1 and 64 lanes
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+import jaxdem  # noqa: E402
+from jaxdem._impact import ImpactConfig, _solve, _solve_batch  # noqa: E402
+from jaxdem._model import make_model  # noqa: E402
+
+STEPS = 100
+
+
+def lanes(n: int):
+    rng = np.random.default_rng(0)
+    v0 = np.geomspace(0.05, 5.0, n)
+    r = np.geomspace(0.1e-6, 1e-6, n)
+    rng.shuffle(r)
+    p = jaxdem.limestone(r_eff=r, alpha_d=0.3)
+    params = jaxdem.Params(*(jnp.broadcast_to(jnp.asarray(x, float), (n,)) for x in p))
+    return params, jnp.asarray(v0)
+
+
+def timed(f, *args, repeat: int = 3) -> tuple[float, dict]:
+    out = jax.block_until_ready(f(*args))
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = jax.block_until_ready(f(*args))
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--smoke", action="store_true")
+    args = parser.parse_args()
+    config = ImpactConfig(model=make_model("elastic"), steps_per_contact=STEPS)
+    per_lane = jax.jit(lambda p, v: jax.vmap(functools.partial(_solve, config))(p, v))
+    batch = jax.jit(lambda p, v: _solve_batch(config, p, v))
+    print(
+        "| lanes | vmap impacts/s | vmap ns per lane-step | batch impacts/s | "
+        "batch ns per lane-step | speed-up | max |de| |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for n in (1, 64) if args.smoke else (1, 64, 1024, 8192):
+        params, v0 = lanes(n)
+        t_old, old = timed(per_lane, params, v0)
+        t_new, new = timed(batch, params, v0)
+        iterations = float(np.max(np.asarray(new["n_steps"])))  # lockstep: the slowest lane
+        de = float(
+            np.nanmax(np.abs(np.asarray(old["restitution"]) - np.asarray(new["restitution"])))
+        )
+        print(
+            f"| {n} | {n / t_old:.0f} | {t_old / (n * iterations) * 1e9:.0f} | {n / t_new:.0f} | "
+            f"{t_new / (n * iterations) * 1e9:.0f} | {t_old / t_new:.2f}x | {de:.1e} |"
+        )
+    # The loop state of one lane: the 6-value Nordsieck vector, dt, the base step, the time of
+    # the last restart and the time since (4), the phase, the history h_U, h_A, yielded (3),
+    # the status and step count, and 3 integrals; plus the lane's law coefficients (8) and
+    # contact step. Nothing grows with the number of steps.
+    floats = 6 + 4 + 2 + 3 + 8 + 1
+    print(f"loop state: {floats * 8 + 4 * 4} bytes per lane in float64 (bounded)")
+
+
+if __name__ == "__main__":
+    main()
