@@ -12,7 +12,6 @@ Data flows one way (docs/architecture.md): parameters (`Params`, `limestone`) â†
 """
 
 from . import contact as contact
-from . import integrate as integrate
 from ._cache import default_cache_dir as default_cache_dir
 from ._cache import enable_compilation_cache as enable_compilation_cache
 from ._calibrate import CurveFit as CurveFit
@@ -68,4 +67,14 @@ from ._version import __version__ as __version__
 # (`JAXDEM_COMPILATION_CACHE=off` switches it off; a cache folder JAX already has is kept).
 enable_compilation_cache()
 
-__all__ = [name for name in dir() if not name.startswith("_")]
+__all__ = [name for name in dir() if not name.startswith("_")] + ["integrate", "paper"]
+
+
+def __getattr__(name: str):
+    """`jaxdem.integrate` and `jaxdem.paper` are imported on first use (diffrax, the
+    reference's dependency, takes a third of a second to import)."""
+    if name in ("integrate", "paper"):
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -25,7 +25,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 from jax import lax
 
 from ._impact import DETACHED, ImpactConfig, _common_dtype
@@ -192,6 +191,8 @@ def _with_forward_jacobian(fun):
 def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
     """Minimise $\tfrac12|r(u)|^2$ by `optax.lbfgs` (zoom line search), stopping when the loss
     falls below `tol` or after `max_iter` iterations."""
+    import optax  # imported when a fit runs: `import jaxdem` stays quick
+
     residual = _with_forward_jacobian(residual)
 
     def loss(u):

@@ -20,7 +20,6 @@ import jax.numpy as jnp
 
 from ._gear import SolveStatus
 from ._model import ContactModel, Scales
-from ._reference import ReferenceOptions, diffrax_solve
 
 Array = jax.Array
 
@@ -156,10 +155,12 @@ def setup(
     return ImpactSetup(system, ImpactArgs(law, dt_contact), scales, phase, x, v, memory)
 
 
-def reference_options(steps_per_contact: int, record: bool, record_length: int) -> ReferenceOptions:
+def reference_options(steps_per_contact: int, record: bool, record_length: int):
     """The diffrax reference's options for an impact: at least `REFERENCE_STEPS_PER_CONTACT`
     steps per contact time (and per crossing of the attraction range), whatever Gear's
     `steps_per_contact`; recording and its buffer length as Gear's."""
+    from ._reference import ReferenceOptions  # diffrax is imported only when it is used
+
     return ReferenceOptions(
         max_step_factor=steps_per_contact / REFERENCE_STEPS_PER_CONTACT,
         record=record,
@@ -167,13 +168,15 @@ def reference_options(steps_per_contact: int, record: bool, record_length: int) 
     )
 
 
-def reference_solve(impact: ImpactSetup, options: ReferenceOptions):
+def reference_solve(impact: ImpactSetup, options: Any):
     r"""One impact integrated by the diffrax reference (`diffrax_solve`).
 
     The stuck decision uses the same definitive criterion as Gear's (`ImpactSystem.status`),
     located continuously: `ImpactSystem.escape_energy` (the quantity `status` tests) is the
     extra event guard, and the status becomes `STUCK` where it falls through zero.
     """
+    from ._reference import diffrax_solve
+
     system = impact.system
     return diffrax_solve(
         system,
