@@ -69,6 +69,7 @@ from ._params import yield_overlap as yield_overlap
 from ._plotting import plot_comparison as plot_comparison
 from ._plotting import plot_impact as plot_impact
 from ._sweep import sweep as sweep
+from ._sweep import sweep_to_zarr as sweep_to_zarr
 from ._system import Status as Status
 from ._tables import SweepTable as SweepTable
 from ._thornton_ning import ThorntonNingModel as ThorntonNingModel

@@ -12,6 +12,10 @@ chunks present and computes only the rest, so an interrupted sweep loses at most
 flight and ends with exactly the arrays of an uninterrupted run. A folder holding chunks of a
 different batch is refused, never mixed in.
 
+`run_blocks` is the loop underneath: blocks of any lengths (padded to the longest), inputs
+made per block on demand, results handed to a store (a `Checkpoint`, or the Zarr store of
+`jaxdem._datasets.ZarrGrid`) and, if asked, not kept in memory.
+
 The numerical kernels import nothing from here; `tqdm` is imported lazily.
 """
 
@@ -189,35 +193,69 @@ def run_chunks(
     belongs to its fingerprint.
     """
     n = len(flat[0])
-    sharding = batch_sharding(devices)
-    size, n_chunks = chunk_layout(n, chunk_size, sharding.mesh.size)
+    n_devices = batch_sharding(devices).mesh.size
+    size, n_chunks = chunk_layout(n, chunk_size, n_devices)
+    blocks = [(c * size, min((c + 1) * size, n)) for c in range(n_chunks)]
     store = None
-    done: set[int] = set()
     if checkpoint is not None:
         key = fingerprint(flat, (desc, settings))
         store = Checkpoint(checkpoint, key, n_chunks, size)
-        done = set(store.done())
-        if done and jax.process_index() == 0:
-            sys.stderr.write(
-                f"jaxdem: resuming {desc} from {str(store.folder)!r}: {len(done)} of {n_chunks} "
-                "chunks already done\n"
-            )
-    bar = progress_bar(n_chunks, progress, desc, initial=len(done))
+    parts = run_blocks(
+        kernel,
+        lambda c: [x[slice(*blocks[c])] for x in flat],
+        blocks,
+        devices=devices,
+        progress=progress,
+        desc=desc,
+        store=store,
+    )
+    return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+
+
+def run_blocks(
+    kernel: Callable[..., dict[str, Array]],
+    leaves_of: Callable[[int], Sequence[np.ndarray]],
+    blocks: Sequence[tuple[int, int]],
+    *,
+    devices: Sequence[Any] | None = None,
+    progress: bool = False,
+    desc: str = "batch",
+    store: Any = None,
+    keep: bool = True,
+) -> list[dict[str, np.ndarray]]:
+    """Run `kernel` over consecutive blocks of lanes, `blocks[c] = (start, stop)`, whose host
+    inputs are `leaves_of(c)`; each block is padded to the largest (rounded up to the device
+    count), so one compiled function serves them all.
+
+    `store` (a `Checkpoint`, or anything with its `done()`, `load(c)` and `save(c, part)`)
+    receives every finished block at once and supplies the blocks an earlier run finished;
+    `keep=False` keeps no results in memory (they are only in `store`) and returns [].
+    """
+    sharding = batch_sharding(devices)
+    n_devices = sharding.mesh.size
+    size = -(-max(stop - start for start, stop in blocks) // n_devices) * n_devices
+    done: set[int] = set() if store is None else set(store.done())
+    if done and jax.process_index() == 0:
+        sys.stderr.write(
+            f"jaxdem: resuming {desc} from {str(store.folder)!r}: {len(done)} of {len(blocks)} "
+            "chunks already done\n"
+        )
+    bar = progress_bar(len(blocks), progress, desc, initial=len(done))
     parts: list[dict[str, np.ndarray]] = []
-    for c in range(n_chunks):
+    for c, (start, stop) in enumerate(blocks):
         if c in done:
-            parts.append(store.load(c))
+            if keep:
+                parts.append(store.load(c))
             continue
-        sl = slice(c * size, min((c + 1) * size, n))
-        leaves = [shard_batch(pad(x[sl], size), sharding) for x in flat]
+        leaves = [shard_batch(pad(np.asarray(x), size), sharding) for x in leaves_of(c)]
         out = kernel(*leaves)
-        k = sl.stop - sl.start
-        part = {name: to_host(v)[:k] for name, v in out.items()}
+        part = {name: to_host(v)[: stop - start] for name, v in out.items()}
         if store is not None and jax.process_index() == 0:
             store.save(c, part)
-        parts.append(part)
+        if keep:
+            parts.append(part)
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
-    return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+    return parts

@@ -84,6 +84,10 @@ def _remove_checkpoint(folder: str) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
+#: The file formats of `jaxdem sweep --out` and `jaxdem vcs --out`.
+SWEEP_FORMATS = (".csv", ".npz", ".json", ".nc", ".zarr")
+
+
 def _check_chunk(args: argparse.Namespace) -> None:
     if args.chunk_size is not None and args.chunk_size < 1:
         raise UserError(f"--chunk-size must be >= 1, got {args.chunk_size}")
@@ -115,9 +119,10 @@ def add_sweep(sub) -> None:
         action="append",
         default=[],
         metavar="FILE",
-        help="table file, .csv, .npz, .json or .nc (NetCDF: a labelled dataset; repeat for several formats); finished chunks "
-        "are kept in FILE.partial/ until the run ends, so rerunning an interrupted command "
-        "resumes it",
+        help="table file, .csv, .npz or .json, or a labelled dataset, .nc (NetCDF) or .zarr "
+        "(written chunk by chunk as the sweep runs, never held in memory whole; alone); repeat "
+        "for several formats. Finished chunks are kept in FILE.partial/ until the run ends, so "
+        "rerunning an interrupted command resumes it",
     )
     p.add_argument("--json", action="store_true", help="print a JSON summary, nothing else")
     p.set_defaults(run=_run_sweep)
@@ -128,44 +133,53 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
     from ._grids import grid
     from ._impact import DETACHED, STUCK, UNDECIDED
-    from ._sweep import sweep
+    from ._sweep import sweep, sweep_to_zarr
 
     _check_chunk(args)
     if not args.out:
-        raise UserError("give at least one --out FILE (.csv, .npz, .json or .nc)")
+        raise UserError("give at least one --out FILE (.csv, .npz, .json, .nc or .zarr)")
     for path in args.out:
-        if not path.lower().endswith((".csv", ".npz", ".json", ".nc")):
-            raise UserError(f"--out must end in .csv, .npz, .json or .nc, got {path!r}")
+        if not path.lower().rstrip("/").endswith(SWEEP_FORMATS):
+            raise UserError(f"--out must end in .csv, .npz, .json, .nc or .zarr, got {path!r}")
+    stream = [p for p in args.out if p.lower().rstrip("/").endswith(".zarr")]
+    if stream and len(args.out) > 1:
+        raise UserError(
+            "--out F.zarr is written chunk by chunk while the sweep runs and takes no other "
+            "--out; convert it afterwards (xarray.open_zarr(F).to_netcdf(G), ...)"
+        )
     axes = _axes(args, ("v0", *PARAM_NAMES))
     if "v0" not in axes:
         if args.v0 is None:
             raise UserError("give --v0 or --v0-range")
         axes = {"v0": np.array([args.v0]), **axes}
-    cols = grid(**axes)
-    v0 = cols.pop("v0")
     base = params_from_args(args)
-    params = base._replace(**cols)
     options = model_options(args)
-    checkpoint = checkpoint_folder(args.out[0])
-    table = sweep(
-        params,
-        v0,
+    common = dict(
         adhesion_scaling=args.adhesion_scaling,
         chunk_size=args.chunk_size or 4096,
         progress=not args.no_progress,
-        checkpoint=checkpoint,
         **options,
     )
-    for path in args.out:
-        table.write(path)
-    _remove_checkpoint(checkpoint)
-    status = table["status"]
-    invalid = ~table["valid"].astype(bool)
+    if stream:
+        ds = sweep_to_zarr(stream[0], axes, base, **common)
+        status, valid = np.ravel(ds.status.values), np.ravel(ds.valid.values)
+        ratio = ds.max_overlap / (ds["r_eff"] if "r_eff" in ds.variables else ds.attrs["r_eff"])
+        ratio = ratio.where(~ds.valid)
+    else:
+        cols = grid(**axes)
+        v0 = cols.pop("v0")
+        checkpoint = checkpoint_folder(args.out[0])
+        table = sweep(base._replace(**cols), v0, checkpoint=checkpoint, **common)
+        for path in args.out:
+            table.write(path)
+        _remove_checkpoint(checkpoint)
+        status, valid = table["status"], table["valid"].astype(bool)
+        ratio = table["max_overlap"][~valid] / table["r_eff"][~valid]
+    invalid = ~valid
     if np.any(invalid):
-        ratio = table["max_overlap"][invalid] / table["r_eff"][invalid]
-        warn_invalid(args.command, int(np.sum(invalid)), len(table), float(np.max(ratio)))
+        warn_invalid(args.command, int(np.sum(invalid)), status.size, float(np.nanmax(ratio)))
     summary = {
-        "n_impacts": len(table),
+        "n_impacts": int(status.size),
         "stuck": int(np.sum(status == STUCK)),
         "detached": int(np.sum(status == DETACHED)),
         "undecided": int(np.sum(status == UNDECIDED)),
@@ -221,8 +235,8 @@ def add_vcs(sub) -> None:
         default=None,
         metavar="FILE",
         help="also write the result to FILE (.json: the --json object; .csv or .npz: one row "
-        "per point; .nc: a NetCDF dataset on the grid); finished chunks are kept in FILE.partial/ until the run ends, so "
-        "rerunning an interrupted command resumes it",
+        "per point; .nc or .zarr: a NetCDF or Zarr dataset on the grid); finished chunks are kept "
+        "in FILE.partial/ until the run ends, so rerunning an interrupted command resumes it",
     )
     p.set_defaults(run=_run_vcs)
 
@@ -239,8 +253,8 @@ def _run_vcs(args: argparse.Namespace) -> int:
         raise UserError(f"--rtol must be in (0, 1), got {args.rtol}")
     if args.n_scan < 2:
         raise UserError(f"--n-scan must be >= 2, got {args.n_scan}")
-    if args.out is not None and not args.out.lower().endswith((".csv", ".npz", ".json", ".nc")):
-        raise UserError(f"--out must end in .csv, .npz, .json or .nc, got {args.out!r}")
+    if args.out is not None and not args.out.lower().rstrip("/").endswith(SWEEP_FORMATS):
+        raise UserError(f"--out must end in .csv, .npz, .json, .nc or .zarr, got {args.out!r}")
     checkpoint = None if args.out is None else checkpoint_folder(args.out)
     axes = _axes(args, PARAM_NAMES)
     cols = grid(**axes) if axes else {}
@@ -343,15 +357,15 @@ def _write_vcs(path: str, result: dict[str, Any], axes: dict[str, Any]) -> None:
 
     import numpy as np
 
-    lower = path.lower()
-    if lower.endswith(".nc"):
-        from ._datasets import grid_dataset, write_netcdf
+    lower = path.lower().rstrip("/")
+    if lower.endswith((".nc", ".zarr")):
+        from ._datasets import grid_dataset, write_netcdf, write_zarr
 
         fields = {}
         for name in VCS_COLUMNS:
             values = result[name]
-            if name == "status":
-                fields[name] = np.asarray(values, dtype=str)
+            if name == "status":  # variable-length strings (a Zarr v3 type, and NetCDF's)
+                fields[name] = np.asarray(values, dtype=object)
             elif name == "valid":
                 fields[name] = np.asarray(values, dtype=bool)
             elif name not in ("r_eff", "alpha_d") or name not in axes:
@@ -359,7 +373,8 @@ def _write_vcs(path: str, result: dict[str, Any], axes: dict[str, Any]) -> None:
         attrs = {
             k: str(v) for k, v in result.items() if k not in VCS_COLUMNS and k not in ("axes",)
         }
-        write_netcdf(grid_dataset(axes, fields, attrs), path)
+        ds = grid_dataset(axes, fields, attrs)
+        (write_zarr if lower.endswith(".zarr") else write_netcdf)(ds, path)
         return
     if lower.endswith(".json"):
         with open(path, "w", encoding="utf-8") as f:

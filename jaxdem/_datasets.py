@@ -5,11 +5,16 @@ r"""Sweeps as labelled datasets: a `SweepTable` as an `xarray.Dataset`, and NetC
 otherwise one dimension `impact` carries them as coordinates. Every outcome is a data variable;
 every variable and coordinate has its SI unit in `attrs["units"]`; the fixed parameters, the
 model and its options, the adhesion scaling and the versions of jaxdem and JAX are attributes.
-Booleans are stored as int8 (NetCDF has no bool) with `attrs["dtype"] = "bool"`.
+Booleans stay booleans (xarray writes them to NetCDF as int8 marked `dtype: bool` and reads
+them back as bool).
 
 `write_netcdf(table, path)`: NetCDF-4 via h5netcdf when it is installed (the `[io]` extra),
-NetCDF-3 via scipy otherwise; plain `xarray.open_dataset(path)` reads either. xarray is
-imported only here, when a dataset is asked for.
+NetCDF-3 via scipy otherwise; plain `xarray.open_dataset(path)` reads either.
+
+`ZarrGrid`: the same dataset as a Zarr store written block by block while a sweep runs (one
+Zarr chunk per block and variable), resumable (`jaxdem.sweep_to_zarr`, `--out F.zarr`);
+`write_zarr` writes a dataset at once. xarray and zarr are imported only here, when a dataset
+is asked for.
 """
 
 from __future__ import annotations
@@ -59,64 +64,93 @@ def _unit(name: str) -> str:
     return "1" if unit == "-" else unit
 
 
-def _encode(values: np.ndarray, unit: str) -> tuple[np.ndarray, dict[str, str]]:
-    """A variable's values and attributes: its unit; booleans as int8 marked `dtype: bool`
-    (NetCDF has no bool; xarray decodes the mark back)."""
-    if values.dtype == bool:
-        return values.astype(np.int8), {"units": unit, "dtype": "bool"}
-    return values, {"units": unit}
+def _attrs(name: str) -> dict[str, Any]:
+    """A variable's attributes: its unit; for the impact status also its codes, as CF flags."""
+    attrs: dict[str, Any] = {"units": _unit(name)}
+    if name == "status":
+        from ._system import STATUS_NAMES
+
+        attrs["flag_values"] = np.array(sorted(STATUS_NAMES), dtype=np.int32)
+        attrs["flag_meanings"] = " ".join(STATUS_NAMES[k] for k in sorted(STATUS_NAMES))
+    return attrs
 
 
-def grid_axes(table: Any) -> tuple[list[str], bool]:
-    """The varying inputs of `table`, and whether every combination of their values appears
-    exactly once (a full grid)."""
+def grid_axes(table: Any) -> tuple[list[str], list[str], bool]:
+    """The dimensions of `table`, the varying inputs that are functions of them (e.g. the
+    adhesion force scaled with the radius), and whether every combination of the dimensions'
+    values appears exactly once (a full grid). Dimensions come in the order the rows run
+    through them, slowest first (as `jaxdem.grid` builds them)."""
     varying = [n for n in INPUTS if np.unique(table[n]).size > 1]
-    if not varying:
-        return [], len(table) == 1
-    sizes = [np.unique(table[n]).size for n in varying]
-    if int(np.prod(sizes)) != len(table):
-        return varying, False
-    rows = np.stack([table[n] for n in varying], axis=1)
-    return varying, np.unique(rows, axis=0).shape[0] == len(table)
+    changes = {n: int(np.count_nonzero(np.diff(table[n]))) for n in varying}
+    varying.sort(key=changes.__getitem__)
+
+    def n_rows(names: list[str]) -> int:
+        return np.unique(np.stack([table[n] for n in names], axis=1), axis=0).shape[0]
+
+    derived = []
+    for name in reversed(INPUTS):  # an input determined by the others is no dimension
+        others = [n for n in varying if n != name and n not in derived]
+        if name in varying and others and n_rows(others) == n_rows([*others, name]):
+            derived.append(name)
+    dims = [n for n in varying if n not in derived]
+    if not dims:
+        return [], derived, len(table) == 1
+    sizes = [np.unique(table[n]).size for n in dims]
+    return dims, derived, int(np.prod(sizes)) == len(table) == n_rows(dims)
 
 
-def to_dataset(table: Any) -> Any:
-    """The `xarray.Dataset` of a sweep (module docstring)."""
+def _reduce(cube: np.ndarray, dims: list[str]) -> tuple[list[str], np.ndarray]:
+    """`cube` on only the dimensions it varies along."""
+    keep = [i for i in range(cube.ndim) if np.any(cube != np.take(cube, [0], axis=i))]
+    index = tuple(slice(None) if i in keep else 0 for i in range(cube.ndim))
+    return [dims[i] for i in keep], cube[index]
+
+
+def dataset_attrs(meta: dict[str, Any], fixed: dict[str, float]) -> dict[str, Any]:
+    """A sweep dataset's attributes: title, the versions of jaxdem and JAX, the settings `meta`
+    (as strings) and every fixed input with its unit (`NAME`, `NAME_units`)."""
     import jax
 
     from ._version import __version__
 
-    xr = _xarray()
-    varying, full = grid_axes(table)
-    outcomes = [n for n in table.columns if n not in INPUTS]
     attrs: dict[str, Any] = {
         "title": "jaxdem sweep",
         "jaxdem_version": __version__,
         "jax_version": jax.__version__,
-        **{k: str(v) for k, v in table.meta.items()},
+        **{k: str(v) for k, v in meta.items()},
     }
-    for name in INPUTS:
-        if name not in varying:
-            attrs[name] = float(table[name][0])
-            attrs[f"{name}_units"] = _unit(name)
+    for name, value in fixed.items():
+        attrs[name] = value
+        attrs[f"{name}_units"] = _unit(name)
+    return attrs
 
-    if full and varying:
-        coords = {n: np.unique(table[n]) for n in varying}
-        index = [np.searchsorted(coords[n], table[n]) for n in varying]
-        shape = tuple(coords[n].size for n in varying)
+
+def to_dataset(table: Any) -> Any:
+    """The `xarray.Dataset` of a sweep (module docstring)."""
+    xr = _xarray()
+    dims, derived, full = grid_axes(table)
+    varying = dims + derived
+    outcomes = [n for n in table.columns if n not in INPUTS]
+    fixed = {n: float(table[n][0]) for n in INPUTS if n not in varying}
+    attrs = dataset_attrs(table.meta, fixed)
+
+    if full and dims:
+        coords = {n: np.unique(table[n]) for n in dims}
+        index = tuple(np.searchsorted(coords[n], table[n]) for n in dims)
+        shape = tuple(coords[n].size for n in dims)
         data = {}
-        for name in outcomes:
-            values, meta = _encode(np.asarray(table[name]), _unit(name))
+        for name in [*derived, *outcomes]:
+            values = np.asarray(table[name])
             cube = np.empty(shape, values.dtype)
-            cube[tuple(index)] = values
-            data[name] = (varying, cube, meta)
-        coord_vars = {n: (n, coords[n], {"units": _unit(n)}) for n in varying}
+            cube[index] = values
+            var_dims, cube = _reduce(cube, dims) if name in derived else (dims, cube)
+            data[name] = (var_dims, cube, _attrs(name))
+        coord_vars = {n: (n, coords[n], {"units": _unit(n)}) for n in dims}
     else:
         dim = "impact"
         data = {}
         for name in outcomes:
-            values, meta = _encode(np.asarray(table[name]), _unit(name))
-            data[name] = (dim, values, meta)
+            data[name] = (dim, np.asarray(table[name]), _attrs(name))
         coord_vars = {n: (dim, np.asarray(table[n]), {"units": _unit(n)}) for n in varying}
         coord_vars[dim] = (dim, np.arange(len(table)), {"units": "1"})
     return xr.Dataset(data_vars=data, coords=coord_vars, attrs=attrs)
@@ -133,8 +167,8 @@ def grid_dataset(
     data = {}
     for name, values in variables.items():
         unit = "m/s" if name.startswith(("v_cs", "estimate")) else _unit(name)
-        values, meta = _encode(np.asarray(values), unit)
-        data[name] = (dims, values.reshape([len(v) for v in axes.values()] or [-1]), meta)
+        values = np.asarray(values).reshape([len(v) for v in axes.values()] or [-1])
+        data[name] = (dims, values, {"units": unit})
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
 
 
@@ -151,3 +185,152 @@ def write_netcdf(table: Any, path: str) -> None:
     if engine == "scipy":  # NetCDF-3 has no 64-bit integers
         ds = ds.map(lambda v: v.astype(np.int32) if v.dtype == np.int64 else v)
     ds.to_netcdf(path, engine=engine)
+
+
+# ----------------------------------------------------------------------------------------------
+# Zarr: a grid written block by block, resumable.
+
+
+def block_shape(shape: tuple[int, ...], size: int) -> tuple[int, ...]:
+    """The block of the grid `shape` with at most `size` points (at least one) whose points are
+    consecutive in C order: whole trailing axes, a part of the axis before them, one point of
+    each axis before that."""
+    block = [1] * len(shape)
+    lanes = 1
+    for i in reversed(range(len(shape))):
+        if lanes * shape[i] <= size:
+            block[i] = shape[i]
+            lanes *= shape[i]
+        else:
+            block[i] = max(1, size // lanes)
+            break
+    return tuple(block)
+
+
+def grid_blocks(shape: tuple[int, ...], block: tuple[int, ...]) -> list[tuple[slice, ...]]:
+    """The blocks of `block_shape` that tile the grid, in C order of their first points (the
+    zarr chunks of the store)."""
+    counts = [-(-n // b) for n, b in zip(shape, block, strict=True)]
+    return [
+        tuple(
+            slice(i * b, min((i + 1) * b, n)) for i, b, n in zip(index, block, shape, strict=True)
+        )
+        for index in np.ndindex(*counts)
+    ]
+
+
+def _zarr():
+    try:
+        import zarr
+    except ImportError:
+        raise ValueError(
+            "Zarr stores need zarr and xarray: pip install 'jaxdem[io]' (NetCDF, CSV, NPZ and "
+            "JSON need no zarr)"
+        ) from None
+    return zarr
+
+
+class ZarrGrid:
+    r"""A Zarr store holding one variable per outcome on a grid, written block by block.
+
+    `axes` (name → 1-D coordinate values) are the dimensions, in order; `fields` (name →
+    dtype) the outcome variables, each chunked in `block` (`block_shape`); `constants` (name →
+    (dims, values)) variables known in full beforehand (e.g. an adhesion force scaled with the
+    radius); `attrs` the dataset's attributes. Unwritten points read as NaN (floats), 0 (the
+    status: not computed) or False.
+
+    Resuming: next to the store, `PATH.partial/` holds a manifest (the fingerprint `key` of
+    the run, as `jaxdem._chunks.Checkpoint`) and a marker file per finished block, written
+    after the block's data, atomically. The same run, started again, opens the store and
+    computes only the blocks without a marker; another run finding the folder is refused; a
+    store without its folder is a finished one and is replaced. `finish()` consolidates the
+    metadata and removes the folder. Used by `jaxdem._chunks.run_blocks` as its `store`.
+    """
+
+    def __init__(
+        self,
+        path: str,
+        axes: dict[str, np.ndarray],
+        fields: dict[str, Any],
+        block: tuple[int, ...],
+        *,
+        constants: dict[str, tuple[tuple[str, ...], np.ndarray]],
+        attrs: dict[str, Any],
+        key: str,
+    ) -> None:
+        import pathlib
+
+        from ._chunks import Checkpoint
+
+        zarr = _zarr()
+        xr = _xarray()
+        self.path = str(path)
+        self.dims = tuple(axes)
+        self.shape = tuple(len(v) for v in axes.values())
+        self.slices = grid_blocks(self.shape, block)
+        self.fields = dict(fields)
+        size = int(np.prod(block))
+        self.checkpoint = Checkpoint(self.path + ".partial", key, len(self.slices), size)
+        self.folder = self.checkpoint.folder
+        if self.checkpoint.done() and (pathlib.Path(self.path) / "zarr.json").exists():
+            self.group = zarr.open_group(self.path, mode="r+")
+            return
+        # A fresh run (or one killed before its first block): a new store, no markers.
+        self.checkpoint.remove()
+        self.checkpoint = Checkpoint(self.path + ".partial", key, len(self.slices), size)
+        coords = {n: (n, np.asarray(v), {"units": _unit(n)}) for n, v in axes.items()}
+        data = {}
+        for name, (dims, values) in constants.items():
+            data[name] = (dims, np.asarray(values), _attrs(name))
+        template = xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+        template.to_zarr(self.path, mode="w", consolidated=False)
+        self.group = zarr.open_group(self.path, mode="r+")
+        for name, dtype in self.fields.items():
+            dtype = np.dtype(dtype)
+            fill = np.nan if dtype.kind == "f" else (False if dtype.kind == "b" else 0)
+            self.group.create_array(
+                name,
+                shape=self.shape,
+                chunks=block,
+                dtype=dtype,
+                fill_value=fill,
+                dimension_names=self.dims,
+                attributes=_json_attrs(_attrs(name)),
+            )
+
+    def done(self) -> list[int]:
+        return self.checkpoint.done()
+
+    def extent(self, c: int) -> tuple[int, ...]:
+        return tuple(s.stop - s.start for s in self.slices[c])
+
+    def save(self, c: int, part: dict[str, np.ndarray]) -> None:
+        for name in self.fields:
+            self.group[name][self.slices[c]] = np.asarray(part[name]).reshape(self.extent(c))
+        self.checkpoint.save(c, {})  # the marker, after the data
+
+    def load(self, c: int) -> dict[str, np.ndarray]:
+        return {name: np.ravel(self.group[name][self.slices[c]]) for name in self.fields}
+
+    def finish(self) -> None:
+        import warnings
+
+        zarr = _zarr()
+        with warnings.catch_warnings():  # "consolidated metadata is not in the v3 spec (yet)"
+            warnings.simplefilter("ignore", UserWarning)
+            zarr.consolidate_metadata(self.path)
+        self.checkpoint.remove()
+
+
+def _json_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in attrs.items()}
+
+
+def write_zarr(ds: Any, path: str) -> None:
+    """Write an `xarray.Dataset` to a Zarr store at `path` at once (replacing one there)."""
+    import warnings
+
+    _zarr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        ds.to_zarr(path, mode="w")

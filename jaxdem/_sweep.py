@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import jax
+import numpy as np
 
 from ._chunks import flat_inputs, run_chunks
 from ._impact import (
@@ -96,3 +97,135 @@ def sweep(
     for name in OUTCOME_COLUMNS:
         columns[name] = out[name]
     return SweepTable(columns, meta)
+
+
+def sweep_to_zarr(
+    path: str,
+    axes: dict[str, Any],
+    params: Params,
+    model: str | ContactModel = "elastic-plastic",
+    *,
+    adhesion_scaling: str = "fixed",
+    chunk_size: int = 4096,
+    steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
+    progress: bool = False,
+    devices: Sequence[Any] | None = None,
+    **options: Any,
+) -> Any:
+    r"""Every impact of the outer product of `axes`, written to the Zarr store `path` chunk by
+    chunk; returns the store opened by `xarray.open_zarr` (lazily: nothing is read).
+
+    `axes` maps `"v0"` (m/s) and any `Params` fields to 1-D values; the other fields come from
+    `params`. Each axis of more than one value is a dimension of the store (its values sorted,
+    as coordinates with units); the outcomes are variables on those dimensions, the fixed
+    inputs, model, options and versions attributes — the dataset `sweep(...).to_xarray()`
+    gives for the same grid. The grid runs in blocks of at most `chunk_size` impacts (whole
+    trailing axes, part of the one before), each written to the store as soon as it is done
+    and never held with the others, so a sweep larger than memory runs; an interrupted call,
+    repeated, computes only the blocks not yet written (`jaxdem._datasets.ZarrGrid`). Other
+    keywords as in `sweep`. Needs the `[io]` extra (zarr, xarray).
+    """
+    from ._chunks import fingerprint, run_blocks
+    from ._datasets import INPUTS, ZarrGrid, block_shape, dataset_attrs
+
+    xr = _require_zarr()
+    if "trajectory" in options:
+        raise ValueError("sweep_to_zarr() records no trajectories")
+    if "v0" not in axes:
+        raise ValueError("axes must include 'v0' (m/s), e.g. axes={'v0': [0.1, 1.0]}")
+    if not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    values = {}
+    for name, value in axes.items():
+        if name not in INPUTS:
+            raise ValueError(f"unknown axis {name!r}: give 'v0' or a Params field")
+        value = np.atleast_1d(np.asarray(value, dtype=float))
+        if value.ndim != 1:
+            raise ValueError(f"axis {name} must be 1-D, got shape {value.shape}")
+        if np.unique(value).size != value.size:
+            raise ValueError(f"axis {name} has repeated values: {value.tolist()}")
+        values[name] = np.sort(value)
+    swept = {n: v for n, v in values.items() if v.size > 1}
+    dims = list(swept) or ["impact"]
+    shape = tuple(v.size for v in swept.values()) or (1,)
+
+    # Every input as an open mesh: an axis varies along its own dimension only.
+    def open_mesh(name: str, value: Any) -> np.ndarray:
+        value = np.asarray(value, dtype=float)
+        if name in swept:
+            return value.reshape([-1 if d == name else 1 for d in dims])
+        return value.reshape([1] * len(dims))
+
+    leaves = {n: open_mesh(n, values.get(n, np.asarray(getattr(params, n, 0.0)))) for n in INPUTS}
+    mesh_params = Params(*(leaves[n] for n in PARAM_NAMES))
+    check_params(mesh_params)
+    check_velocity(leaves["v0"])
+    mesh_params = scale_adhesion(mesh_params, adhesion_scaling)
+    leaves.update(zip(PARAM_NAMES, (np.asarray(x, dtype=float) for x in mesh_params), strict=True))
+    static = impact_options(model, steps_per_contact, **options)
+    dict(static)["model"].check_params(mesh_params)
+    settings = options_meta(static)
+    meta = {"model": settings.pop("model"), "adhesion_scaling": adhesion_scaling, **settings}
+
+    fixed = {n: float(v.reshape(-1)[0]) for n, v in leaves.items() if v.size == 1}
+    constants = {
+        n: (tuple(d for d, k in zip(dims, v.shape, strict=True) if k > 1), np.squeeze(v))
+        for n, v in leaves.items()
+        if v.size > 1 and n not in swept
+    }
+    block = block_shape(shape, chunk_size)
+    grid_store = ZarrGrid(
+        path,
+        {n: swept[n] for n in swept} if swept else {"impact": np.arange(1)},
+        _outcome_dtypes(static),
+        block,
+        constants=constants,
+        attrs=dataset_attrs(meta, fixed),
+        key=fingerprint(list(leaves.values()), ("sweep_to_zarr", dims, block, meta)),
+    )
+
+    def block_leaves(c: int) -> list[np.ndarray]:
+        sl = grid_store.slices[c]
+        extent = grid_store.extent(c)
+        out = []
+        for name in INPUTS:
+            x = leaves[name]
+            x = x[tuple(s if k > 1 else slice(None) for s, k in zip(sl, x.shape, strict=True))]
+            out.append(np.broadcast_to(x, extent).reshape(-1))
+        return out
+
+    def kernel(*flat):
+        return _outcome_arrays(Params(*flat[:-1]), flat[-1], static)
+
+    bounds = []
+    for sl in grid_store.slices:
+        start = int(np.ravel_multi_index([s.start for s in sl], shape))
+        bounds.append((start, start + int(np.prod([s.stop - s.start for s in sl]))))
+    run_blocks(
+        kernel,
+        block_leaves,
+        bounds,
+        devices=devices,
+        progress=progress,
+        desc="sweep",
+        store=grid_store,
+        keep=False,
+    )
+    grid_store.finish()
+    return xr.open_zarr(path)
+
+
+def _outcome_dtypes(static: tuple) -> dict[str, Any]:
+    """The dtype of every outcome of `_outcome_arrays` (by `jax.eval_shape`, nothing runs)."""
+    lane = jax.ShapeDtypeStruct((1,), jax.dtypes.canonicalize_dtype(np.float64))
+    shapes = jax.eval_shape(
+        lambda *x: _outcome_arrays(Params(*x[:-1]), x[-1], static), *[lane] * (len(PARAM_NAMES) + 1)
+    )
+    return {name: shapes[name].dtype for name in OUTCOME_COLUMNS}
+
+
+def _require_zarr():
+    from ._datasets import _xarray, _zarr
+
+    _zarr()
+    return _xarray()

@@ -38,17 +38,18 @@ class SweepTable(NamedTuple):
         return to_dataset(self)
 
     def write(self, path: str) -> None:
-        """Write to `path` in the format its extension names: `.csv`, `.npz`, `.json` or `.nc`
-        (NetCDF, a labelled dataset: `to_xarray`)."""
+        """Write to `path` in the format its extension names: `.csv`, `.npz`, `.json`, `.nc`
+        (NetCDF) or `.zarr` (a Zarr store, at once; `jaxdem.sweep_to_zarr` writes one chunk by
+        chunk) — the last two a labelled dataset, `to_xarray`."""
         lower = path.lower()
         if lower.endswith(".nc"):
             from ._datasets import write_netcdf
 
             write_netcdf(self, path)
         elif lower.endswith(".zarr"):
-            raise ValueError(
-                "Zarr output is not implemented yet; write .nc (NetCDF), .csv, .npz or .json"
-            )
+            from ._datasets import to_dataset, write_zarr
+
+            write_zarr(to_dataset(self), path)
         elif lower.endswith(".csv"):
             self.write_csv(path)
         elif lower.endswith(".npz"):
@@ -56,7 +57,9 @@ class SweepTable(NamedTuple):
         elif lower.endswith(".json"):
             self.write_json(path)
         else:
-            raise ValueError(f"table file must end in .csv, .npz, .json or .nc, got {path!r}")
+            raise ValueError(
+                f"table file must end in .csv, .npz, .json, .nc or .zarr, got {path!r}"
+            )
 
     def write_csv(self, path: str) -> None:
         """CSV with a header row; `status_name` and the settings in `meta` as extra columns."""

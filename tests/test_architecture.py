@@ -29,7 +29,7 @@ LAYERS = [
     {"contact", "integrate", "paper", "__init__"},
 ]
 CORE = set().union(*LAYERS[:5])
-EDGE_PACKAGES = {"matplotlib", "argparse", "tqdm", "xarray", "pint", "pandas", "h5netcdf"}
+EDGE_PACKAGES = {"matplotlib", "argparse", "tqdm", "xarray", "zarr", "pint", "pandas", "h5netcdf"}
 
 
 def _imports(path: pathlib.Path) -> tuple[set[str], set[str]]:

@@ -22,39 +22,69 @@ import jaxdem
 from jaxdem._cli import main
 
 
-def test_sweep_netcdf_is_a_labelled_dataset(tmp_path, capsys):
-    out = tmp_path / "sweep.nc"
+def test_sweep_netcdf_and_zarr_are_one_labelled_dataset(tmp_path, capsys, monkeypatch):
+    from jaxdem._datasets import ZarrGrid
+
     argv = ["sweep", "--model", "elastic", "--adhesion-force", "0", "--no-progress"]
-    argv += ["--v0-range", "0.1:3:3", "--alpha-d-range", "0.1,0.5", "--out", str(out)]
-    assert main(argv) == 0
+    argv += ["--v0-range", "0.1:3:3", "--alpha-d-range", "0.5,0.1", "--chunk-size", "4"]
+    nc, store = tmp_path / "sweep.nc", tmp_path / "sweep.zarr"
+    assert main([*argv, "--out", str(nc)]) == 0
     capsys.readouterr()
-    ds = xr.open_dataset(out)
-    assert set(ds.restitution.dims) == {"alpha_d", "v0"}
+    ds = xr.open_dataset(nc)
+    assert ds.restitution.dims == ("v0", "alpha_d")  # in the order of the grid's axes
     np.testing.assert_allclose(ds.v0, np.geomspace(0.1, 3, 3), rtol=1e-12)
+    np.testing.assert_array_equal(ds.alpha_d, [0.1, 0.5])  # coordinates sorted
     for a in (0.1, 0.5):
         exact = float(jaxdem.restitution_from_damping(a))
         np.testing.assert_allclose(ds.restitution.sel(alpha_d=a), exact, rtol=1e-8)
     assert ds.max_overlap.attrs["units"] == "m" and ds.v0.attrs["units"] == "m/s"
     assert ds.attrs["model"] == "elastic" and ds.attrs["youngs_modulus"] == 70e9
     assert ds.stuck.dtype == bool and not bool(ds.stuck.any())
+    assert ds.status.attrs["flag_meanings"].split() == ["undecided", "detached", "stuck"]
     # The overlap grows with the speed as Hertz says: h_max ~ v0^{4/5} at fixed alpha_d.
     h = ds.max_overlap.sel(alpha_d=0.1).values
     slope = np.diff(np.log(h)) / np.diff(np.log(ds.v0.values))
     np.testing.assert_allclose(slope, 0.8, rtol=1e-3)
 
+    # Zarr, chunk by chunk (blocks of 2 v0 x 2 alpha_d: the last one partial). Interrupted in
+    # the middle of its second block (one variable written, then Ctrl-C) ...
+    save, calls = ZarrGrid.save, []
 
-def test_vcs_netcdf_and_zarr_refused(tmp_path, capsys):
-    out = tmp_path / "vcs.nc"
+    def interrupted(self, c, part):
+        calls.append(c)
+        if len(calls) == 2:
+            self.group["restitution"][self.slices[c]] = 0.0
+            raise KeyboardInterrupt
+        save(self, c, part)
+
+    monkeypatch.setattr(ZarrGrid, "save", interrupted)
+    assert main([*argv, "--out", str(store)]) == 130
+    assert "rerun the same command" in capsys.readouterr().err
+    partial = tmp_path / "sweep.zarr.partial"
+    assert len(list(partial.glob("chunk_*"))) == 1
+    monkeypatch.setattr(ZarrGrid, "save", save)
+    # ... the same command resumes: it computes only the block without its marker.
+    assert main([*argv, "--out", str(store)]) == 0
+    assert "resuming sweep" in capsys.readouterr().err and not partial.exists()
+    xr.testing.assert_identical(xr.open_zarr(store).load(), ds.load())
+    # A Zarr store streams alone; another run's chunks are never mixed in.
+    assert main([*argv, "--out", str(store), "--out", str(nc)]) == 2
+    assert "takes no other --out" in capsys.readouterr().err
+
+
+def test_vcs_netcdf_and_zarr(tmp_path, capsys):
     argv = ["vcs", "--model", "jkr", "--material", "ammonium-fluorescein-silicon", "--json"]
-    argv += ["--alpha-d-range", "0.0,0.1", "--out", str(out), "--no-progress"]
-    assert main(argv) == 0
+    argv += ["--alpha-d-range", "0.0,0.1", "--no-progress", "--out"]
+    assert main([*argv, str(tmp_path / "vcs.nc")]) == 0
     result = json.loads(capsys.readouterr().out)
-    ds = xr.open_dataset(out)
+    ds = xr.open_dataset(tmp_path / "vcs.nc")
     assert ds.v_cs.dims == ("alpha_d",) and ds.v_cs.attrs["units"] == "m/s"
     np.testing.assert_allclose(ds.v_cs.values, result["v_cs"], rtol=1e-12)
+    assert list(ds.status.values) == ["ok", "ok"]
     assert np.all(np.diff(ds.v_cs.values) > 0)  # damping raises the sticking velocity
-    assert main(["sweep", "--v0", "1", "--out", str(tmp_path / "s.zarr")]) == 2
-    assert "zarr" in capsys.readouterr().err.lower()
+    assert main([*argv, str(tmp_path / "vcs.zarr")]) == 0
+    capsys.readouterr()
+    xr.testing.assert_identical(xr.open_zarr(tmp_path / "vcs.zarr").load(), ds.load())
 
 
 def test_material_files(tmp_path, capsys):
