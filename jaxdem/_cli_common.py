@@ -224,10 +224,17 @@ def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float)
     from ._contact import SMALL_STRAIN_LIMIT
 
     what = "the impact" if n_total == 1 else f"{n_invalid} of {n_total} impacts"
+    if worst_ratio > SMALL_STRAIN_LIMIT:
+        why = (
+            f"left the small-strain range of the contact law (h_max/R_eff up to "
+            f"{worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g})"
+        )
+    else:  # inside the strain limit: outside the law's own range (ContactModel.in_range)
+        verb = "is" if n_total == 1 else "are"
+        why = f"{verb} outside the contact law's range of validity (docs/model.md §8)"
     sys.stderr.write(
-        f"jaxdem {command}: warning: {what} left the small-strain range of the contact law "
-        f"(h_max/R_eff up to {worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g}); results are marked "
-        "valid = false (docs/model.md §3)\n"
+        f"jaxdem {command}: warning: {what} {why}; results are marked valid = false "
+        "(docs/model.md §3)\n"
     )
 
 

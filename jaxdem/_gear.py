@@ -36,7 +36,11 @@ the ends of a contact. Nordsieck vectors change step size by rescaling,
 $r_i \leftarrow r_i\,(\Delta t'/\Delta t)^i$. With `locate_events=False` the jump is applied at
 the end of the step that crossed, without landing or restart (the classic implementation).
 
-**Energy integrals** (`quadrature`): the system's integrands by 3-point Gauss–Legendre on each
+**Integrals along the path.** A system with `antiderivatives` — functions $\Phi$ of the state
+(and time) whose rate along any solution within a phase is the integrand, e.g. the potential
+for the conservative work — gets its integrals exactly: $\Phi$ is evaluated where a phase
+begins and where it ends, at the events and the ends of the solve, and nothing is done per
+step. Otherwise (`quadrature`) the integrands are integrated by 3-point Gauss–Legendre on each
 step's Taylor polynomial (exact for degree 5).
 
 Everything is a `lax.while_loop`, so the solve is `jit`-able and `vmap`-able (lanes run until the
@@ -96,6 +100,11 @@ class HybridSystem(Protocol):
     def singular_time(self, phase, x, v, memory, args) -> Array: ...  # inf if smooth
     def integrands(self, phase, x, v, memory, args) -> Array: ...  # shape (n_integrands,)
     def observe(self, phase, x, v, memory, args) -> Array: ...
+
+    # Optional attribute `antiderivatives`: None, or a function of (phase, t, x, v, memory,
+    # args) -> shape (n_integrands,) whose rate along every solution inside a phase is
+    # `integrands`. Gear then takes the integrals as its differences between the ends of each
+    # phase (exact, no quadrature).
 
     # Optional attribute `stop_guard`: None, or a function of (phase, x, v, memory, args) that
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
@@ -170,7 +179,7 @@ class Crossing(NamedTuple):
 
 
 class _StepEnd(NamedTuple):
-    """The state a step hands to the next one, and what the quadrature integrates."""
+    """The state a step hands to the next one, and what it adds to the integrals."""
 
     r: Array
     dt: Array
@@ -179,8 +188,7 @@ class _StepEnd(NamedTuple):
     tau: Array
     phase: Array
     memory: Any
-    h_step: Array
-    nodes: tuple[list, list]
+    dq: Array
 
 
 # ----------------------------------------------------------------------------------------------
@@ -329,9 +337,11 @@ def first_crossing(system, k: _Carry, r: Array, dt: Array, g: Array, g_new: Arra
 
 
 def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> _StepEnd:
-    """The step's end: on a crossing, the jump there and a restart of the Nordsieck vector from
-    the new phase (quadrature nodes forward on the old polynomial up to the crossing);
-    otherwise the corrected step (nodes backward on the corrected polynomial)."""
+    r"""The step's end: on a crossing, the jump there and a restart of the Nordsieck vector from
+    the new phase, and the integrals' change (with `antiderivatives`: $\Phi$ of the phase left
+    minus $\Phi$ of the phase entered, at the crossing; otherwise the quadrature forward on the
+    old polynomial up to the crossing); without one, the corrected step (and its quadrature
+    backward on the corrected polynomial)."""
     crossed, theta = crossing.crossed, crossing.theta
     x_hit, v_hit = _taylor(r, theta, dt)
     new_phase, x_jump, v_jump, new_memory = system.jump(
@@ -342,12 +352,22 @@ def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> 
     dt_restart = options.min_fraction * dt_base_new
     r_jump = _restart(system, new_phase, x_jump, v_jump, new_memory, args, dt_restart)
     h_step = theta * dt
-    nodes_x, nodes_v = [], []
-    for s in _GL_NODES:
-        xf, vf = _taylor(r, theta * s, dt)
-        xb, vb = _taylor(r_new, s - 1.0, dt)
-        nodes_x.append(jnp.where(crossed, xf, xb))
-        nodes_v.append(jnp.where(crossed, vf, vb))
+    t_hit = k.t_phase + (k.tau + h_step)
+    if _exact(system):
+        dq = jnp.where(
+            crossed,
+            system.antiderivatives(k.phase, t_hit, x_hit, v_hit, k.memory, args)
+            - system.antiderivatives(new_phase, t_hit, x_jump, v_jump, new_memory, args),
+            0.0,
+        )
+    else:
+        nodes_x, nodes_v = [], []
+        for s in _GL_NODES:
+            xf, vf = _taylor(r, theta * s, dt)
+            xb, vb = _taylor(r_new, s - 1.0, dt)
+            nodes_x.append(jnp.where(crossed, xf, xb))
+            nodes_v.append(jnp.where(crossed, vf, vb))
+        dq = quadrature(system, k.phase, k.memory, (nodes_x, nodes_v), h_step, args)
 
     def select(p_, q_):
         return jnp.where(crossed, p_, q_)
@@ -356,12 +376,11 @@ def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> 
         r=select(r_jump, r_new),
         dt=select(dt_restart, dt),
         dt_base=select(dt_base_new, k.dt_base),
-        t_phase=select(k.t_phase + (k.tau + h_step), k.t_phase),
+        t_phase=select(t_hit, k.t_phase),
         tau=select(jnp.zeros_like(k.tau), k.tau + h_step),
         phase=jnp.where(crossed, new_phase, k.phase).astype(jnp.int32),
         memory=jax.tree.map(lambda p_, q_: jnp.where(crossed, p_, q_), new_memory, k.memory),
-        h_step=h_step,
-        nodes=(nodes_x, nodes_v),
+        dq=dq,
     )
 
 
@@ -374,11 +393,16 @@ def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
     new_phase, x_jump, v_jump, new_memory = system.jump(
         k.phase, jnp.argmax(crossing), x_new, v_new, k.memory, args
     )
-    nodes_x, nodes_v = [], []
-    for s in _GL_NODES:
-        xb, vb = _taylor(r_new, s - 1.0, dt)
-        nodes_x.append(xb)
-        nodes_v.append(vb)
+    if _exact(system):
+        t_new = k.t_phase + (k.tau + dt)
+        dq = jnp.where(
+            crossed,
+            system.antiderivatives(k.phase, t_new, x_new, v_new, k.memory, args)
+            - system.antiderivatives(new_phase, t_new, x_jump, v_jump, new_memory, args),
+            0.0,
+        )
+    else:
+        dq = _step_quadrature(system, k, r_new, dt, args)
     dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args)
     return _StepEnd(
         r=r_new,
@@ -388,9 +412,28 @@ def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
         tau=k.tau + dt,
         phase=jnp.where(crossed, new_phase, k.phase).astype(jnp.int32),
         memory=jax.tree.map(lambda p_, q_: jnp.where(crossed, p_, q_), new_memory, k.memory),
-        h_step=dt,
-        nodes=(nodes_x, nodes_v),
+        dq=dq,
     )
+
+
+def _exact(system) -> bool:
+    """Whether the system gives its integrals exactly (`antiderivatives`)."""
+    return getattr(system, "antiderivatives", None) is not None
+
+
+def _step_quadrature(system, k: _Carry, r_new, dt, args) -> Array:
+    """The integrals over an ordinary step: quadrature backward on its corrected polynomial."""
+    nodes = [_taylor(r_new, s - 1.0, dt) for s in _GL_NODES]
+    nodes = ([n[0] for n in nodes], [n[1] for n in nodes])
+    return quadrature(system, k.phase, k.memory, nodes, dt, args)
+
+
+def _integrals(system, k: _Carry, t, x, v, args) -> Array:
+    r"""The integrals at the end of a solve at (t, x, v): with `antiderivatives`, the carried
+    sum plus the open phase's $\Phi$ there; otherwise the quadrature's sum."""
+    if _exact(system):
+        return k.q + system.antiderivatives(k.phase, t, x, v, k.memory, args)
+    return k.q
 
 
 def quadrature(system, phase, memory, nodes, h_step, args) -> Array:
@@ -416,8 +459,9 @@ def land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
     sign (to $10^{-12}$ of the step; the first point where the guard is negative). A stop ends
     a classification (stuck), whose outcome has no derivative to carry, so $\theta$ is not
     differentiated. Returns the state there, the time $-\theta\,\Delta t$ and the integrals
-    $\int_\theta^0$ to take back (3-point Gauss–Legendre). Lanes with `inside` False keep the
-    step's end."""
+    $\int_\theta^0$ to take back (3-point Gauss–Legendre; zero for a system with
+    `antiderivatives`, whose integrals follow from the end state). Lanes with `inside` False
+    keep the step's end."""
     phase, memory, r, dt = k.phase, k.memory, k.r, k.dt
 
     def g(theta):
@@ -434,6 +478,8 @@ def land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
     theta = jnp.where(inside & (g(0.0 * one) < 0), lax.stop_gradient(hi), 0.0 * one)
     x, v = _taylor(r, theta, dt)
     span = -theta
+    if _exact(system):  # the integrals follow from the end state itself (`_integrals`)
+        return x, v, span * dt, jnp.zeros_like(k.q)
     nodes = [_taylor(r, theta + span * s, dt) for s in _GL_NODES]
     nodes = ([n[0] for n in nodes], [n[1] for n in nodes])
     return x, v, span * dt, quadrature(system, phase, memory, nodes, span * dt, args)
@@ -450,6 +496,9 @@ def _initial_carry(system, options, x0, v0, phase0, memory0, args, buffers) -> _
     dt_base0 = system.step_size(phase0, x0, v0, memory0, args).astype(dtype)
     dt0 = options.min_fraction * dt_base0
     t0 = jnp.zeros((), dtype)
+    q0 = jnp.zeros((system.n_integrands,), dtype)
+    if _exact(system):  # the carried sum holds minus the open phase's value at its start
+        q0 = -system.antiderivatives(phase0, t0, x0, v0, memory0, args).astype(dtype)
     return _Carry(
         t_phase=t0,
         tau=t0,
@@ -460,7 +509,7 @@ def _initial_carry(system, options, x0, v0, phase0, memory0, args, buffers) -> _
         memory=memory0,
         status=system.status(phase0, x0, v0, memory0, args).astype(jnp.int32),
         n=jnp.zeros((), jnp.int32),
-        q=jnp.zeros((system.n_integrands,), dtype),
+        q=q0,
         buffers=buffers,
     )
 
@@ -477,9 +526,9 @@ def gear_solve(
     r"""Integrate the hybrid system from $(x_0, \dot x_0)$ in `phase0` until `system.status` is
     non-zero or `options.max_steps` steps are taken (status `MAX_STEPS_REACHED`).
 
-    Returns the final state and the integrals of `system.integrands` along the path (3-point
-    Gauss–Legendre on each step's Taylor polynomial). Pure and jittable; `system` and `options`
-    are static.
+    Returns the final state and the integrals of `system.integrands` along the path (from
+    `system.antiderivatives` where the system has them, else by 3-point Gauss–Legendre on each
+    step's Taylor polynomial). Pure and jittable; `system` and `options` are static.
     """
     dtype = jnp.result_type(x0, v0)
     x0 = jnp.asarray(x0, dtype)
@@ -519,7 +568,7 @@ def gear_solve(
             end = land(system, k, r, r_new, dt, crossing, args, options)
         else:
             end = jump_at_step_end(system, k, r_new, dt, g, g_new, args)
-        q = k.q + quadrature(system, k.phase, k.memory, end.nodes, end.h_step, args)
+        q = k.q + end.dq
         x_out, v_out = end.r[0], end.r[1] / end.dt
         status = system.status(end.phase, x_out, v_out, end.memory, args).astype(jnp.int32)
         n = k.n + 1
@@ -556,6 +605,7 @@ def gear_solve(
         if options.record:
             buffers = _record(system, k.buffers, k.n, t_end, x_end, v_end, k.phase, k.memory, args)
             k = k._replace(buffers=buffers)
+    integrals = _integrals(system, k, t_end, x_end, v_end, args)
     if options.record:
         idx = jnp.arange(options.max_steps + 1)
         valid = idx <= k.n
@@ -570,7 +620,7 @@ def gear_solve(
     else:
         empty = jnp.zeros((0,), dtype)
         traj = (empty, empty, empty, empty)
-    return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, k.q, *traj)
+    return GearSolution(t_end, x_end, v_end, k.phase, k.memory, status, k.n, integrals, *traj)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -597,13 +647,10 @@ def needs_landing(system, k: _Carry, r, dt, g, g_new, args) -> Array:
     return jnp.any(jnp.stack(flags))
 
 
-def _ordinary_end(k: _Carry, r_new, dt) -> _StepEnd:
-    """The end of a step that crossed nothing: the corrected step, nodes backward on it."""
-    nodes_x, nodes_v = [], []
-    for s in _GL_NODES:
-        xb, vb = _taylor(r_new, s - 1.0, dt)
-        nodes_x.append(xb)
-        nodes_v.append(vb)
+def _ordinary_end(system, k: _Carry, r_new, dt, args) -> _StepEnd:
+    """The end of a step that crossed nothing: the corrected step (and, without
+    `antiderivatives`, its quadrature)."""
+    dq = jnp.zeros_like(k.q) if _exact(system) else _step_quadrature(system, k, r_new, dt, args)
     return _StepEnd(
         r=r_new,
         dt=dt,
@@ -612,8 +659,7 @@ def _ordinary_end(k: _Carry, r_new, dt) -> _StepEnd:
         tau=k.tau + dt,
         phase=k.phase,
         memory=k.memory,
-        h_step=dt,
-        nodes=(nodes_x, nodes_v),
+        dq=dq,
     )
 
 
@@ -690,7 +736,7 @@ def gear_solve_batch(
         return land(system, k, r, r_new, dt, crossing, args_, options)
 
     def finish(k: _Carry, end: _StepEnd, advance, args_) -> _Carry:
-        q = k.q + quadrature(system, k.phase, k.memory, end.nodes, end.h_step, args_)
+        q = k.q + end.dq
         x_out, v_out = end.r[0], end.r[1] / end.dt
         status = system.status(end.phase, x_out, v_out, end.memory, args_).astype(jnp.int32)
         new = _Carry(
@@ -703,7 +749,9 @@ def gear_solve_batch(
         active = (k.status == RUNNING) & (k.n < options.max_steps)
         r, dt, r_new, g, g_new, flag = lanes(cheap)(k, args)
         flag = flag & active
-        ends = lanes(_ordinary_end)(k, r_new, dt)
+        ends = lanes(lambda k_, r_, dt_, a_: _ordinary_end(system, k_, r_, dt_, a_))(
+            k, r_new, dt, args
+        )
 
         def with_landing(ends):
             idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
@@ -725,12 +773,12 @@ def gear_solve_batch(
         status = jnp.where(k_.status == RUNNING, MAX_STEPS_REACHED, k_.status)
         x_end, v_end = k_.r[0], k_.r[1] / k_.dt
         t_end = k_.t_phase + k_.tau
-        q = k_.q
         stop_guard = getattr(system, "stop_guard", None)
         if stop_guard is not None:
             inside = (status != MAX_STEPS_REACHED) & (k_.tau > 0)
             x_end, v_end, back, dq = land_on_stop(system, stop_guard, k_, args_, inside)
-            t_end, q = t_end - back, q - dq
+            t_end, k_ = t_end - back, k_._replace(q=k_.q - dq)
+        q = _integrals(system, k_, t_end, x_end, v_end, args_)
         empty = jnp.zeros((0,), dtype)
         return GearSolution(
             t_end, x_end, v_end, k_.phase, k_.memory, status, k_.n, q, empty, empty, empty, empty

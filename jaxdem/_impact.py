@@ -86,8 +86,9 @@ class Outcome(NamedTuple):
       $\tfrac12 m^{eff}(e v_0)^2$, if detached; if stuck, the negative bound of the stuck
       criterion (`ContactModel.escape_energy`) at the moment it decided. Stuck exactly when
       it is negative.
-    - `valid` (bool): the impact stayed inside the small-strain assumptions of Hertz' and
-      Tomas' laws, $h_{max} \le$ `SMALL_STRAIN_LIMIT` $R^{eff}$ (docs/model.md §3). The
+    - `valid` (bool): the impact stayed inside the small-strain assumptions of the laws,
+      $h_{max} \le$ `SMALL_STRAIN_LIMIT` $R^{eff}$ (docs/model.md §3), and inside the law's
+      own range (`ContactModel.in_range`: for Thornton–Ning, yield past first contact). The
       result is returned either way; outside, it is marked.
     - `n_steps`: Gear steps taken. `trajectory`: a `Trajectory` if asked for, else None.
     """
@@ -227,7 +228,9 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
         energy_final=(0.5 * mass * sol.v**2 + u_end) * scales.energy,
         n_steps=sol.n_steps.astype(v.dtype),
         escape_energy=escape * scales.energy,
-        valid=(max_overlap <= model.strain_limit * params.r_eff).astype(v.dtype),
+        valid=((max_overlap <= model.strain_limit * params.r_eff) & model.in_range(law)).astype(
+            v.dtype
+        ),
     )
     if config.trajectory:
         out["t"] = sol.ts * scales.time

@@ -194,6 +194,11 @@ class ContactModel(abc.ABC):
         """Whether the contact yielded (False by default)."""
         return jnp.zeros((), dtype=bool)
 
+    def in_range(self, coeffs) -> Array:
+        """Whether the law's own assumptions hold for these coefficients, besides the strain
+        limit (True by default); an impact outside them is marked `valid = False`."""
+        return jnp.ones((), dtype=bool)
+
 
 # ----------------------------------------------------------------------------------------------
 # The registry: `--model NAME` for every path.

@@ -196,6 +196,13 @@ class ThorntonNingModel(ContactModel):
 
     # ---- the curves
 
+    def in_range(self, c: TNCoefficients) -> Array:
+        r"""Their loading is elastic until the contact pressure reaches $p_y$: the yield point
+        must lie past first contact, $\delta_y > 0$. With adhesion and a low $p_y$ the
+        adhesive contact is already above $p_y$ as it forms ($a_y$ below the JKR radius at
+        $\delta = 0$), outside their model: such impacts are marked `valid = False`."""
+        return c.x_y > 0
+
     def _loading(self, x, c: TNCoefficients):
         """`(F, a, U)` on first loading: the elastic curve, then eq. 19 beyond yield."""
         one = jnp.ones_like(x)

@@ -158,16 +158,23 @@ def test_jkr_sticking_velocity_and_its_gradient(af):
 def test_jkr_damped_energy_balance(af):
     p = af._replace(alpha_d=jnp.asarray([0.1, 0.5, 1.0]))
     v0 = 3.0
-    for solver in ("gear", "diffrax"):
-        out = jaxdem.impact(p, v0, "jkr", solver=solver)
-        m = jkr_numbers(af)[3]
-        total = out.energy_final + out.energy_damping + out.energy_plastic
-        np.testing.assert_allclose(np.asarray(total), 0.5 * m * v0**2, rtol=1e-7)
-        assert np.all(np.asarray(out.energy_damping) > 0)
-        if solver == "gear":
-            gear = np.asarray(out.restitution)
-    np.testing.assert_allclose(np.asarray(out.restitution), gear, rtol=1e-5)
-    assert np.all(np.diff(gear) < 0)  # more damping, less rebound
+    m = jkr_numbers(af)[3]
+    gear = jaxdem.impact(p, v0, "jkr")
+    out = jaxdem.impact(p, v0, "jkr", solver="diffrax")
+    # The reference integrates the damping and conservative work along its path: its balance
+    # closes; Gear's energies (exact from the potentials) agree with its.
+    total = out.energy_final + out.energy_damping + out.energy_plastic
+    np.testing.assert_allclose(np.asarray(total), 0.5 * m * v0**2, rtol=1e-7)
+    for name in ("energy_damping", "energy_plastic", "energy_final"):
+        np.testing.assert_allclose(
+            np.asarray(getattr(gear, name)),
+            np.asarray(getattr(out, name)),
+            rtol=1e-5,
+            atol=1e-9 * 0.5 * m * v0**2,
+        )
+    assert np.all(np.asarray(gear.energy_damping) > 0)
+    np.testing.assert_allclose(np.asarray(out.restitution), np.asarray(gear.restitution), rtol=1e-5)
+    assert np.all(np.diff(np.asarray(gear.restitution)) < 0)  # more damping, less rebound
 
 
 @pytest.mark.parametrize("tail", [False, True])
@@ -178,9 +185,10 @@ def test_dmt_undamped_is_conservative(tail):
     assert np.all(np.asarray(out.status) == jaxdem.DETACHED)
     np.testing.assert_allclose(np.asarray(out.restitution), 1.0, rtol=1e-8)
     m = float(jaxdem.effective_mass(p))
-    total = out.energy_final + out.energy_damping + out.energy_plastic
-    np.testing.assert_allclose(np.asarray(total), 0.5 * m * np.asarray(v0) ** 2, rtol=1e-8)
-    assert np.all(np.abs(np.asarray(out.energy_plastic)) < 1e-8 * 0.5 * m * np.asarray(v0) ** 2)
+    # Undamped: the energy the path loses (booked as damping work) is the integrator's error.
+    ke0 = 0.5 * m * np.asarray(v0) ** 2
+    assert np.all(np.abs(np.asarray(out.energy_damping)) < 1e-8 * ke0)
+    assert np.all(np.abs(np.asarray(out.energy_plastic)) < 1e-8 * ke0)
 
 
 def test_dmt_without_adhesion_is_hertz_tsuji_and_the_reference_agrees():
@@ -295,8 +303,10 @@ def test_thornton_ning_yield_velocity_and_restitution_without_adhesion(tn_plain)
     )
     np.testing.assert_allclose(exact[1:], eq44, rtol=1e-12)
     m = jkr_numbers(p)[3]
-    total = out.energy_final + out.energy_damping + out.energy_plastic
-    np.testing.assert_allclose(np.asarray(total), 0.5 * m * (ratios * v_y) ** 2, rtol=1e-7)
+    # All the loss is plastic (undamped: the damping work is the integrator's error alone).
+    ke0 = 0.5 * m * (ratios * v_y) ** 2
+    np.testing.assert_allclose(np.asarray(out.energy_plastic), ke0 * (1 - exact**2), rtol=1e-6)
+    assert np.all(np.abs(np.asarray(out.energy_damping)) < 1e-8 * ke0)
 
 
 def test_thornton_ning_adhesive_limits(af):
@@ -316,8 +326,8 @@ def test_thornton_ning_adhesive_limits(af):
     assert np.all(np.asarray(both.restitution)[detached] < e[detached])
     assert np.all(np.asarray(both.restitution) < np.asarray(plain.restitution))
     assert np.all(np.asarray(both.yielded))
-    total = both.energy_final + both.energy_damping + both.energy_plastic
-    np.testing.assert_allclose(np.asarray(total), 0.5 * m * np.asarray(v0) ** 2, rtol=1e-7)
+    ke0 = 0.5 * m * np.asarray(v0) ** 2
+    assert np.all(np.abs(np.asarray(both.energy_damping)) < 1e-8 * ke0)  # undamped
     # The diffrax reference agrees with Gear, damped.
     damped = af._replace(alpha_d=jnp.asarray(0.1))
     gear = jaxdem.impact(damped, 20 * v_s, "thornton-ning")
@@ -375,8 +385,9 @@ def test_every_impact_of_a_box_is_decided(model):
     """R_eff 30 nm-10 um, v0 0.01-30 m/s, w 0.01-1 J/m^2, alpha_d 0-1, p_y 10 MPa-3 GPa (72
     impacts): every impact decided, no NaN, 0 <= e <= 1 + 1e-6 (the integration error, amplified
     by (v_well/v0)^2 far below the well speed: 5e-8 measured, DMT's tail at 0.01 m/s), and the
-    energy balance closes to 1e-6 of the energy exchanged: the kinetic energy, the losses and
-    the work of the adhesion force over the contact, 2 pi w R (h_max + z0)."""
+    integrator's energy error (undamped, the damping work) is below 1e-6 of the energy
+    exchanged: the kinetic energy, the losses and the work of the adhesion force over the
+    contact, 2 pi w R (h_max + z0)."""
     grid = np.meshgrid(
         np.geomspace(3e-8, 1e-5, 3), np.geomspace(0.01, 30, 4), [0.01, 1.0], [0.0, 1.0],
         [1e7, 3e9], indexing="ij",
@@ -393,5 +404,11 @@ def test_every_impact_of_a_box_is_decided(model):
     kinetic = 0.5 * m * v**2
     adhesion = 2 * np.pi * w * r * (np.asarray(out.max_overlap) + float(p.separation))
     exchanged = kinetic + np.abs(out.energy_damping) + np.abs(out.energy_plastic) + adhesion
-    balance = out.energy_final + out.energy_damping + out.energy_plastic - kinetic
-    assert np.all(np.abs(np.asarray(balance)) <= 1e-6 * np.asarray(exchanged))
+    # Undamped, the damping work is the integrator's energy error; no loss is ever a gain
+    # inside the law's range (Thornton-Ning yielding as the contact forms is outside it).
+    w_d, w_p, ok = (np.asarray(x) for x in (out.energy_damping, out.energy_plastic, out.valid))
+    exchanged = np.asarray(exchanged)
+    assert np.all(np.abs(w_d[a == 0]) <= 1e-6 * exchanged[a == 0])
+    assert np.all(w_d >= -1e-6 * exchanged) and np.all((w_p >= -1e-6 * exchanged)[ok])
+    if model == "thornton-ning":
+        assert not np.all(ok)

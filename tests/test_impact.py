@@ -145,26 +145,24 @@ def test_limestone_sticks_at_2_mm_per_min_and_detaches_at_1_m_per_s(limestone_ru
     assert np.all(np.asarray(out.restitution)[fast] > 0.0)
 
 
-def test_energy_bookkeeping_closes(limestone_runs):
-    """KE lost = damping work + loss around the hysteresis loop, each integrated along the path."""
+def test_energy_bookkeeping_splits_the_loss(limestone_runs):
+    """The kinetic energy lost goes to damping and around the hysteresis loop. Gear takes the
+    integrals exactly from the potentials (`ImpactSystem.antiderivatives`), so the balance
+    1/2 m v0^2 = E_final + W_d + W_p holds by construction; what is tested is the split: the
+    damping work is positive, the elastic model (conservative on its curves) loses nothing
+    around a loop, and the elastic-plastic loop loses, never gains. (The damping work against
+    an independent solver: `tests/test_reference.py`.)"""
     model, (alpha, v0, out) = limestone_runs
     p = jaxdem.limestone(alpha_d=alpha)
     m = np.asarray(jaxdem.effective_mass(p))
-    ke0 = 0.5 * m * v0**2
     w_d, w_p = np.asarray(out.energy_damping), np.asarray(out.energy_plastic)
-    final = np.asarray(out.energy_final)
-    detached = np.asarray(out.status) == jaxdem.DETACHED
-    # Detached: 1/2 m v0^2 (1 - e^2) = W_damping + W_hysteresis.
-    ke_lost = ke0 * (1 - np.asarray(out.restitution) ** 2)
-    np.testing.assert_allclose((w_d + w_p)[detached], ke_lost[detached], rtol=1e-6)
-    # Every case, stuck included: 1/2 m v0^2 = W_d + W_p + (mechanical energy left), to 1e-6 of
-    # the energy exchanged (at 2 mm/min the well's energy exceeds 1/2 m v0^2 a million times;
-    # it passes through the kinetic energy at contact, 1/2 m v_c^2, even where the particle is
-    # found stuck before it turns and little is left in `final`).
     ke_contact = 0.5 * m * np.asarray(jaxdem.contact_velocity(p, v0)) ** 2
-    exchanged = np.abs(w_d) + np.abs(w_p) + np.abs(final) + ke_contact
-    np.testing.assert_array_less(np.abs(ke0 - (w_d + w_p + final)), 1e-6 * exchanged)
-    assert np.all(np.asarray(out.energy_damping) > 0)
+    exchanged = np.abs(w_d) + np.abs(w_p) + np.abs(np.asarray(out.energy_final)) + ke_contact
+    assert np.all(w_d > 0)
+    if model == "elastic":
+        assert np.all(np.abs(w_p) <= 1e-12 * exchanged), np.max(np.abs(w_p) / exchanged)
+    else:
+        assert np.all(w_p >= -1e-12 * exchanged) and np.any(w_p > 1e-3 * exchanged)
 
 
 @pytest.mark.parametrize("v0", [0.1, 1.0, 10.0])
@@ -190,7 +188,8 @@ def test_hysteresis_loss_is_the_area_of_the_loop(v0):
     ke_lost = 0.5 * c["m"] * v0**2 * (1 - float(out.restitution) ** 2)
     assert float(out.energy_plastic) == pytest.approx(area, rel=1e-6)
     assert ke_lost == pytest.approx(area, rel=1e-6)
-    assert float(out.energy_damping) == 0.0
+    # Undamped, the damping work is the integrator's energy error alone.
+    assert abs(float(out.energy_damping)) <= 1e-9 * 0.5 * c["m"] * v0**2
 
 
 def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
@@ -443,8 +442,11 @@ def test_soft_yielding_contacts_are_decided_and_marked():
     assert np.all(status > 0) and status[0] == jaxdem.DETACHED, status
     assert np.all(np.asarray(out.n_steps) < 10_000)
     m = np.asarray(jaxdem.effective_mass(p))
-    parts = np.asarray(out.energy_final + out.energy_damping + out.energy_plastic)
-    np.testing.assert_allclose(parts, 0.5 * m * 30.0**2, rtol=1e-7)
+    # Accurate: undamped, the energy the path loses outside the loop (the integrator's error,
+    # booked as damping work) is 1e-7 of the impact's; with damping, both losses are real.
+    w_d, w_p = np.asarray(out.energy_damping), np.asarray(out.energy_plastic)
+    assert abs(w_d[0]) <= 1e-7 * 0.5 * np.ravel(m)[0] * 30.0**2, w_d[0]
+    assert np.all(w_d[1:] > 0) and np.all(w_p > 0)
     ratio = np.asarray(out.max_overlap) / 1e-5
     assert np.array_equal(np.asarray(out.valid), ratio <= jaxdem.contact.SMALL_STRAIN_LIMIT)
     assert not bool(out.valid[0]) and ratio[0] > 1

@@ -46,20 +46,24 @@ def test_sweep_netcdf_and_zarr_are_one_labelled_dataset(tmp_path, capsys, monkey
     slope = np.diff(np.log(h)) / np.diff(np.log(ds.v0.values))
     np.testing.assert_allclose(slope, 0.8, rtol=1e-3)
 
-    # Zarr, chunk by chunk (blocks of 2 v0 x 2 alpha_d: the last one partial). Interrupted in
-    # the middle of its second block (one variable written, then Ctrl-C) ...
+    # Zarr, chunk by chunk (blocks of 2 v0 x 2 alpha_d: the last one partial). Killed in the
+    # middle of its second block (one variable written, then the process dies) ...
     save, calls = ZarrGrid.save, []
+
+    class Killed(Exception):
+        pass
 
     def interrupted(self, c, part):
         calls.append(c)
         if len(calls) == 2:
             self.group["restitution"][self.slices[c]] = 0.0
-            raise KeyboardInterrupt
+            raise Killed
         save(self, c, part)
 
     monkeypatch.setattr(ZarrGrid, "save", interrupted)
-    assert main([*argv, "--out", str(store)]) == 130
-    assert "rerun the same command" in capsys.readouterr().err
+    with pytest.raises(Killed):
+        main([*argv, "--out", str(store)])
+    capsys.readouterr()
     partial = tmp_path / "sweep.zarr.partial"
     assert len(list(partial.glob("chunk_*"))) == 1
     monkeypatch.setattr(ZarrGrid, "save", save)

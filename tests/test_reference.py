@@ -184,6 +184,26 @@ def test_reference_physics(grid):
         assert np.all(np.abs(total - kinetic) <= 5e-9 * scale), model
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_gear_energies_agree_with_the_reference(grid, model):
+    r"""Gear takes the damping and hysteresis work exactly from the potentials
+    (`ImpactSystem.antiderivatives`: the damping work is the mechanical energy the path loses
+    inside the phases); the reference integrates $F_{diss}\dot h$ and $F_{cons}\dot h$ along
+    its own path. They agree to 1e-7 of the energy exchanged (the kinetic energy, the well's
+    depth and the losses) wherever both decide the same way, over the whole grid."""
+    params, v0, runs = grid
+    ref, gear = runs[model]["ref"], runs[model]["default"]
+    same = np.asarray(ref.status) == np.asarray(gear.status)
+    assert np.mean(same) > 0.9
+    m = np.asarray(jaxdem.effective_mass(params))
+    kinetic = 0.5 * m * np.asarray(v0) ** 2
+    well = np.abs(np.asarray(params.adhesion_force)) * np.asarray(params.separation)
+    scale = kinetic + well + np.abs(np.asarray(ref.energy_damping + ref.energy_plastic))
+    for name in ("energy_damping", "energy_plastic", "energy_final"):
+        diff = np.abs(np.asarray(getattr(gear, name)) - np.asarray(getattr(ref, name)))
+        assert np.all((diff / scale)[same] <= 1e-7), (name, np.max((diff / scale)[same]))
+
+
 def test_slow_exits_are_not_missed():
     r"""A conservative adhesive impact leaves the range as slowly as it came (e = 1). Far below
     the well speed the exit is slow, and the attraction continued past the edge (the smooth law
