@@ -354,12 +354,8 @@ def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> 
     h_step = theta * dt
     t_hit = k.t_phase + (k.tau + h_step)
     if _exact(system):
-        dq = jnp.where(
-            crossed,
-            system.antiderivatives(k.phase, t_hit, x_hit, v_hit, k.memory, args)
-            - system.antiderivatives(new_phase, t_hit, x_jump, v_jump, new_memory, args),
-            0.0,
-        )
+        jumped = (new_phase, x_jump, v_jump, new_memory)
+        dq = _jump_integrals(system, k, crossed, t_hit, x_hit, v_hit, jumped, args)
     else:
         nodes_x, nodes_v = [], []
         for s in _GL_NODES:
@@ -394,13 +390,9 @@ def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
         k.phase, jnp.argmax(crossing), x_new, v_new, k.memory, args
     )
     if _exact(system):
+        jumped = (new_phase, x_jump, v_jump, new_memory)
         t_new = k.t_phase + (k.tau + dt)
-        dq = jnp.where(
-            crossed,
-            system.antiderivatives(k.phase, t_new, x_new, v_new, k.memory, args)
-            - system.antiderivatives(new_phase, t_new, x_jump, v_jump, new_memory, args),
-            0.0,
-        )
+        dq = _jump_integrals(system, k, crossed, t_new, x_new, v_new, jumped, args)
     else:
         dq = _step_quadrature(system, k, r_new, dt, args)
     dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args)
@@ -419,6 +411,15 @@ def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
 def _exact(system) -> bool:
     """Whether the system gives its integrals exactly (`antiderivatives`)."""
     return getattr(system, "antiderivatives", None) is not None
+
+
+def _jump_integrals(system, k: _Carry, crossed, t, x, v, jumped, args) -> Array:
+    r"""What a jump at time `t` from (x, v) adds to the carried integrals: $\Phi$ of the phase
+    left there minus $\Phi$ of the phase entered (`jumped` = its phase, x, v, memory)."""
+    phase, x_jump, v_jump, memory = jumped
+    left = system.antiderivatives(k.phase, t, x, v, k.memory, args)
+    entered = system.antiderivatives(phase, t, x_jump, v_jump, memory, args)
+    return jnp.where(crossed, left - entered, 0.0)
 
 
 def _step_quadrature(system, k: _Carry, r_new, dt, args) -> Array:
