@@ -219,22 +219,21 @@ def print_json(obj: dict[str, Any]) -> None:
 
 
 def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float) -> None:
-    """One line on stderr when impacts left the small-strain range of the laws (the results
-    are still written; they are marked `valid = false`)."""
+    """One line on stderr when impacts are outside their law's range of validity: the
+    small-strain limit or the law's own assumptions (`ContactModel.in_range`). The results are
+    still written; they are marked `valid = false`."""
     from ._contact import SMALL_STRAIN_LIMIT
 
-    what = "the impact" if n_total == 1 else f"{n_invalid} of {n_total} impacts"
+    what = "the impact is" if n_total == 1 else f"{n_invalid} of {n_total} impacts are"
+    detail = "the law's own assumptions, docs/model.md §8"
     if worst_ratio > SMALL_STRAIN_LIMIT:
-        why = (
-            f"left the small-strain range of the contact law (h_max/R_eff up to "
-            f"{worst_ratio:.3g} > {SMALL_STRAIN_LIMIT:g})"
+        detail = (
+            f"the small-strain limit: h_max/R_eff up to {worst_ratio:.3g} > "
+            f"{SMALL_STRAIN_LIMIT:g}; or {detail}"
         )
-    else:  # inside the strain limit: outside the law's own range (ContactModel.in_range)
-        verb = "is" if n_total == 1 else "are"
-        why = f"{verb} outside the contact law's range of validity (docs/model.md §8)"
     sys.stderr.write(
-        f"jaxdem {command}: warning: {what} {why}; results are marked valid = false "
-        "(docs/model.md §3)\n"
+        f"jaxdem {command}: warning: {what} outside the contact law's range of validity "
+        f"({detail}); results are marked valid = false (docs/model.md §3)\n"
     )
 
 

@@ -84,6 +84,32 @@ def _remove_checkpoint(folder: str) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
+def _tally(ds) -> tuple[dict[str, int], float]:
+    """The summary counts of a sweep's Zarr store and the largest h_max/R_eff of its invalid
+    impacts, read a slab of at most ~1e6 points at a time (never the whole store)."""
+    import numpy as np
+
+    from ._impact import DETACHED, STUCK, UNDECIDED
+
+    dim = ds.status.dims[0]
+    per = max(1, ds.status.size // ds.sizes[dim])
+    step = max(1, 1_000_000 // per)
+    counts = dict(n_impacts=0, stuck=0, detached=0, undecided=0, invalid=0)
+    worst = 0.0
+    for i in range(0, ds.sizes[dim], step):
+        slab = ds.isel({dim: slice(i, i + step)})
+        status, valid = np.asarray(slab.status), np.asarray(slab.valid)
+        counts["n_impacts"] += status.size
+        for name, code in (("stuck", STUCK), ("detached", DETACHED), ("undecided", UNDECIDED)):
+            counts[name] += int(np.sum(status == code))
+        counts["invalid"] += int(np.sum(~valid))
+        if not np.all(valid):
+            r_eff = slab["r_eff"] if "r_eff" in slab.variables else slab.attrs["r_eff"]
+            ratio = (slab.max_overlap / r_eff).broadcast_like(slab.status)
+            worst = max(worst, float(np.max(np.asarray(ratio)[~valid])))
+    return counts, worst
+
+
 #: The file formats of `jaxdem sweep --out` and `jaxdem vcs --out`.
 SWEEP_FORMATS = (".csv", ".npz", ".json", ".nc", ".zarr")
 
@@ -162,9 +188,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
     )
     if stream:
         ds = sweep_to_zarr(stream[0], axes, base, **common)
-        status, valid = np.ravel(ds.status.values), np.ravel(ds.valid.values)
-        ratio = ds.max_overlap / (ds["r_eff"] if "r_eff" in ds.variables else ds.attrs["r_eff"])
-        ratio = ratio.where(~ds.valid)
+        counts, worst = _tally(ds)
     else:
         cols = grid(**axes)
         v0 = cols.pop("v0")
@@ -174,16 +198,19 @@ def _run_sweep(args: argparse.Namespace) -> int:
             table.write(path)
         _remove_checkpoint(checkpoint)
         status, valid = table["status"], table["valid"].astype(bool)
+        counts = {
+            "n_impacts": int(status.size),
+            "stuck": int(np.sum(status == STUCK)),
+            "detached": int(np.sum(status == DETACHED)),
+            "undecided": int(np.sum(status == UNDECIDED)),
+            "invalid": int(np.sum(~valid)),
+        }
         ratio = table["max_overlap"][~valid] / table["r_eff"][~valid]
-    invalid = ~valid
-    if np.any(invalid):
-        warn_invalid(args.command, int(np.sum(invalid)), status.size, float(np.nanmax(ratio)))
+        worst = float(np.max(ratio)) if ratio.size else 0.0
+    if counts["invalid"]:
+        warn_invalid(args.command, counts["invalid"], counts["n_impacts"], worst)
     summary = {
-        "n_impacts": int(status.size),
-        "stuck": int(np.sum(status == STUCK)),
-        "detached": int(np.sum(status == DETACHED)),
-        "undecided": int(np.sum(status == UNDECIDED)),
-        "invalid": int(np.sum(invalid)),
+        **counts,
         "files": list(args.out),
         "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
         "adhesion_scaling": args.adhesion_scaling,
@@ -195,7 +222,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
         print(
             f"{summary['n_impacts']} impacts ({options['model']}): {summary['stuck']} stuck, "
             f"{summary['detached']} detached, {summary['undecided']} undecided; "
-            f"{summary['invalid']} outside the small-strain range"
+            f"{summary['invalid']} outside the law's range of validity"
         )
         for path in args.out:
             print(f"  table  {path}")

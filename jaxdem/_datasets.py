@@ -230,6 +230,10 @@ def _zarr():
     return zarr
 
 
+#: The attribute of a Zarr store while a run writes it: the run's fingerprint (`ZarrGrid`).
+RUN_KEY = "jaxdem_run_key"
+
+
 class ZarrGrid:
     r"""A Zarr store holding one variable per outcome on a grid, written block by block.
 
@@ -241,10 +245,13 @@ class ZarrGrid:
 
     Resuming: next to the store, `PATH.partial/` holds a manifest (the fingerprint `key` of
     the run, as `jaxdem._chunks.Checkpoint`) and a marker file per finished block, written
-    after the block's data, atomically. The same run, started again, opens the store and
-    computes only the blocks without a marker; another run finding the folder is refused; a
-    store without its folder is a finished one and is replaced. `finish()` consolidates the
-    metadata and removes the folder. Used by `jaxdem._chunks.run_blocks` as its `store`.
+    after the block's data, atomically; the store being written carries the same key as its
+    attribute `RUN_KEY`. The same run, started again, opens the store and computes only the
+    blocks without a marker — only if the store carries its key (a store replaced meanwhile
+    starts afresh); another run finding the folder is refused; a store without its folder is a
+    finished one and is replaced. `finish()` drops the key, consolidates the metadata and
+    removes the folder. `PATH` is normalised (`sweep.zarr/` is `sweep.zarr`). Used by
+    `jaxdem._chunks.run_blocks` as its `store`.
     """
 
     def __init__(
@@ -258,13 +265,13 @@ class ZarrGrid:
         attrs: dict[str, Any],
         key: str,
     ) -> None:
-        import pathlib
+        import os
 
         from ._chunks import Checkpoint
 
         zarr = _zarr()
         xr = _xarray()
-        self.path = str(path)
+        self.path = os.path.normpath(os.fspath(path))
         self.dims = tuple(axes)
         self.shape = tuple(len(v) for v in axes.values())
         self.slices = grid_blocks(self.shape, block)
@@ -272,7 +279,7 @@ class ZarrGrid:
         size = int(np.prod(block))
         self.checkpoint = Checkpoint(self.path + ".partial", key, len(self.slices), size)
         self.folder = self.checkpoint.folder
-        if self.checkpoint.done() and (pathlib.Path(self.path) / "zarr.json").exists():
+        if self.checkpoint.done() and self._run_key() == key:
             self.group = zarr.open_group(self.path, mode="r+")
             return
         # A fresh run (or one killed before its first block): a new store, no markers.
@@ -282,7 +289,7 @@ class ZarrGrid:
         data = {}
         for name, (dims, values) in constants.items():
             data[name] = (dims, np.asarray(values), _attrs(name))
-        template = xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+        template = xr.Dataset(data_vars=data, coords=coords, attrs={**attrs, RUN_KEY: key})
         template.to_zarr(self.path, mode="w", consolidated=False)
         self.group = zarr.open_group(self.path, mode="r+")
         for name, dtype in self.fields.items():
@@ -297,6 +304,13 @@ class ZarrGrid:
                 dimension_names=self.dims,
                 attributes=_json_attrs(_attrs(name)),
             )
+
+    def _run_key(self) -> str | None:
+        """The key of the run writing the store at `path` (None: no store, or a finished one)."""
+        try:
+            return _zarr().open_group(self.path, mode="r").attrs.get(RUN_KEY)
+        except Exception:  # no store there, or not a Zarr group
+            return None
 
     def done(self) -> list[int]:
         return self.checkpoint.done()
@@ -316,6 +330,7 @@ class ZarrGrid:
         import warnings
 
         zarr = _zarr()
+        del self.group.attrs[RUN_KEY]
         with warnings.catch_warnings():  # "consolidated metadata is not in the v3 spec (yet)"
             warnings.simplefilter("ignore", UserWarning)
             zarr.consolidate_metadata(self.path)

@@ -101,10 +101,12 @@ class HybridSystem(Protocol):
     def integrands(self, phase, x, v, memory, args) -> Array: ...  # shape (n_integrands,)
     def observe(self, phase, x, v, memory, args) -> Array: ...
 
-    # Optional attribute `antiderivatives`: None, or a function of (phase, t, x, v, memory,
+    # Optional attribute `antiderivatives`: None, or a function of (phase, tau, x, v, memory,
     # args) -> shape (n_integrands,) whose rate along every solution inside a phase is
-    # `integrands`. Gear then takes the integrals as its differences between the ends of each
-    # phase (exact, no quadrature).
+    # `integrands`; `tau` is the time since Gear's last restart (it evaluates the function on
+    # both sides of every restart, so only its rate matters, and float32 keeps short times).
+    # Gear then takes the integrals as its differences between the ends of each phase (exact,
+    # no quadrature).
 
     # Optional attribute `stop_guard`: None, or a function of (phase, x, v, memory, args) that
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
@@ -353,9 +355,10 @@ def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> 
     r_jump = _restart(system, new_phase, x_jump, v_jump, new_memory, args, dt_restart)
     h_step = theta * dt
     t_hit = k.t_phase + (k.tau + h_step)
-    if _exact(system):
-        jumped = (new_phase, x_jump, v_jump, new_memory)
-        dq = _jump_integrals(system, k, crossed, t_hit, x_hit, v_hit, jumped, args)
+    if _exact(system):  # the restart resets the time since it: the new phase starts at 0
+        left = (k.tau + h_step, x_hit, v_hit)
+        entered = (new_phase, jnp.zeros_like(k.tau), x_jump, v_jump, new_memory)
+        dq = _jump_integrals(system, k, crossed, left, entered, args)
     else:
         nodes_x, nodes_v = [], []
         for s in _GL_NODES:
@@ -382,22 +385,25 @@ def land(system, k: _Carry, r, r_new, dt, crossing: Crossing, args, options) -> 
 
 def jump_at_step_end(system, k: _Carry, r_new, dt, g, g_new, args) -> _StepEnd:
     """The classic scheme (`locate_events=False`): the jump at the end of the step that
-    crossed, no landing, no restart."""
+    crossed — the new phase and memory, and the jumped position and velocity in the Nordsieck
+    vector (its higher derivatives kept, as a DEM code updates its state) — no landing, no
+    restart."""
     crossing = (g_new < 0) & (g >= 0)
     crossed = jnp.any(crossing)
     x_new, v_new = r_new[0], r_new[1] / dt
     new_phase, x_jump, v_jump, new_memory = system.jump(
         k.phase, jnp.argmax(crossing), x_new, v_new, k.memory, args
     )
-    if _exact(system):
-        jumped = (new_phase, x_jump, v_jump, new_memory)
-        t_new = k.t_phase + (k.tau + dt)
-        dq = _jump_integrals(system, k, crossed, t_new, x_new, v_new, jumped, args)
+    if _exact(system):  # no restart: the path goes on from the jumped state, same clock
+        tau = k.tau + dt
+        entered = (new_phase, tau, x_jump, v_jump, new_memory)
+        dq = _jump_integrals(system, k, crossed, (tau, x_new, v_new), entered, args)
     else:
         dq = _step_quadrature(system, k, r_new, dt, args)
     dt_base_new = system.step_size(new_phase, x_jump, v_jump, new_memory, args)
+    r_jump = r_new.at[0].set(x_jump).at[1].set(v_jump * dt)
     return _StepEnd(
-        r=r_new,
+        r=jnp.where(crossed, r_jump, r_new),
         dt=dt,
         dt_base=jnp.where(crossed, dt_base_new.astype(k.dt.dtype), k.dt_base),
         t_phase=k.t_phase,
@@ -413,13 +419,15 @@ def _exact(system) -> bool:
     return getattr(system, "antiderivatives", None) is not None
 
 
-def _jump_integrals(system, k: _Carry, crossed, t, x, v, jumped, args) -> Array:
-    r"""What a jump at time `t` from (x, v) adds to the carried integrals: $\Phi$ of the phase
-    left there minus $\Phi$ of the phase entered (`jumped` = its phase, x, v, memory)."""
-    phase, x_jump, v_jump, memory = jumped
-    left = system.antiderivatives(k.phase, t, x, v, k.memory, args)
-    entered = system.antiderivatives(phase, t, x_jump, v_jump, memory, args)
-    return jnp.where(crossed, left - entered, 0.0)
+def _jump_integrals(system, k: _Carry, crossed, left, entered, args) -> Array:
+    r"""What a jump adds to the carried integrals: $\Phi$ of the phase left, at `left` =
+    (time since the restart, x, v), minus $\Phi$ of the phase entered, at `entered` = (phase,
+    time since the restart, x, v, memory) — the state the path goes on from."""
+    tau, x, v = left
+    phase, tau_new, x_new, v_new, memory = entered
+    before = system.antiderivatives(k.phase, tau, x, v, k.memory, args)
+    after = system.antiderivatives(phase, tau_new, x_new, v_new, memory, args)
+    return jnp.where(crossed, before - after, 0.0)
 
 
 def _step_quadrature(system, k: _Carry, r_new, dt, args) -> Array:
@@ -429,11 +437,12 @@ def _step_quadrature(system, k: _Carry, r_new, dt, args) -> Array:
     return quadrature(system, k.phase, k.memory, nodes, dt, args)
 
 
-def _integrals(system, k: _Carry, t, x, v, args) -> Array:
-    r"""The integrals at the end of a solve at (t, x, v): with `antiderivatives`, the carried
-    sum plus the open phase's $\Phi$ there; otherwise the quadrature's sum."""
+def _integrals(system, k: _Carry, tau, x, v, args) -> Array:
+    r"""The integrals at the end of a solve at (x, v), `tau` after the last restart: with
+    `antiderivatives`, the carried sum plus the open phase's $\Phi$ there; otherwise the
+    quadrature's sum."""
     if _exact(system):
-        return k.q + system.antiderivatives(k.phase, t, x, v, k.memory, args)
+        return k.q + system.antiderivatives(k.phase, tau, x, v, k.memory, args)
     return k.q
 
 
@@ -594,19 +603,21 @@ def gear_solve(
     k = lax.while_loop(cond, body, carry)
     status = jnp.where(k.status == RUNNING, MAX_STEPS_REACHED, k.status)
     x_end, v_end = k.r[0], k.r[1] / k.dt
-    t_end = k.t_phase + k.tau
+    tau_end = k.tau
     stop_guard = getattr(system, "stop_guard", None)
     if stop_guard is not None and options.locate_events:
         # The status changed inside the last step (not at an event, which restarts with tau = 0):
         # end the solve where the stop guard crossed zero on that step's polynomial.
         inside = (status != MAX_STEPS_REACHED) & (k.tau > 0)
         x_end, v_end, back, dq = land_on_stop(system, stop_guard, k, args, inside)
-        t_end = t_end - back
+        tau_end = tau_end - back
         k = k._replace(q=k.q - dq)
         if options.record:
-            buffers = _record(system, k.buffers, k.n, t_end, x_end, v_end, k.phase, k.memory, args)
+            t_stop = k.t_phase + tau_end
+            buffers = _record(system, k.buffers, k.n, t_stop, x_end, v_end, k.phase, k.memory, args)
             k = k._replace(buffers=buffers)
-    integrals = _integrals(system, k, t_end, x_end, v_end, args)
+    t_end = k.t_phase + tau_end
+    integrals = _integrals(system, k, tau_end, x_end, v_end, args)
     if options.record:
         idx = jnp.arange(options.max_steps + 1)
         valid = idx <= k.n
@@ -773,13 +784,14 @@ def gear_solve_batch(
     def end_of(k_: _Carry, args_):
         status = jnp.where(k_.status == RUNNING, MAX_STEPS_REACHED, k_.status)
         x_end, v_end = k_.r[0], k_.r[1] / k_.dt
-        t_end = k_.t_phase + k_.tau
+        tau_end = k_.tau
         stop_guard = getattr(system, "stop_guard", None)
         if stop_guard is not None:
             inside = (status != MAX_STEPS_REACHED) & (k_.tau > 0)
             x_end, v_end, back, dq = land_on_stop(system, stop_guard, k_, args_, inside)
-            t_end, k_ = t_end - back, k_._replace(q=k_.q - dq)
-        q = _integrals(system, k_, t_end, x_end, v_end, args_)
+            tau_end, k_ = tau_end - back, k_._replace(q=k_.q - dq)
+        t_end = k_.t_phase + tau_end
+        q = _integrals(system, k_, tau_end, x_end, v_end, args_)
         empty = jnp.zeros((0,), dtype)
         return GearSolution(
             t_end, x_end, v_end, k_.phase, k_.memory, status, k_.n, q, empty, empty, empty, empty

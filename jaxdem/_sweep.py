@@ -131,15 +131,26 @@ def sweep_to_zarr(
     xr = _require_zarr()
     if "trajectory" in options:
         raise ValueError("sweep_to_zarr() records no trajectories")
+    if jax.process_count() > 1:
+        raise ValueError(
+            "sweep_to_zarr() runs on one host (sharded over its devices); across hosts use "
+            "sweep(..., checkpoint=DIR)"
+        )
     if "v0" not in axes:
         raise ValueError("axes must include 'v0' (m/s), e.g. axes={'v0': [0.1, 1.0]}")
     if not isinstance(chunk_size, int) or chunk_size < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    if adhesion_scaling == "proportional" and np.size(axes.get("adhesion_force", 0.0)) > 1:
+        raise ValueError(
+            "adhesion_scaling='proportional' rescales every adhesion_force by R_eff/0.3 um, so "
+            "a swept adhesion_force would not be the force used: sweep it with 'fixed'"
+        )
+    dtype = jax.dtypes.canonicalize_dtype(np.float64)  # float32 unless x64 is on, as `sweep`
     values = {}
     for name, value in axes.items():
         if name not in INPUTS:
             raise ValueError(f"unknown axis {name!r}: give 'v0' or a Params field")
-        value = np.atleast_1d(np.asarray(value, dtype=float))
+        value = np.atleast_1d(np.asarray(value, dtype=dtype))
         if value.ndim != 1:
             raise ValueError(f"axis {name} must be 1-D, got shape {value.shape}")
         if np.unique(value).size != value.size:
@@ -151,7 +162,7 @@ def sweep_to_zarr(
 
     # Every input as an open mesh: an axis varies along its own dimension only.
     def open_mesh(name: str, value: Any) -> np.ndarray:
-        value = np.asarray(value, dtype=float)
+        value = np.asarray(value, dtype=dtype)
         if name in swept:
             return value.reshape([-1 if d == name else 1 for d in dims])
         return value.reshape([1] * len(dims))
@@ -161,7 +172,7 @@ def sweep_to_zarr(
     check_params(mesh_params)
     check_velocity(leaves["v0"])
     mesh_params = scale_adhesion(mesh_params, adhesion_scaling)
-    leaves.update(zip(PARAM_NAMES, (np.asarray(x, dtype=float) for x in mesh_params), strict=True))
+    leaves.update(zip(PARAM_NAMES, (np.asarray(x, dtype=dtype) for x in mesh_params), strict=True))
     static = impact_options(model, steps_per_contact, **options)
     dict(static)["model"].check_params(mesh_params)
     settings = options_meta(static)
@@ -181,7 +192,7 @@ def sweep_to_zarr(
         block,
         constants=constants,
         attrs=dataset_attrs(meta, fixed),
-        key=fingerprint(list(leaves.values()), ("sweep_to_zarr", dims, block, meta)),
+        key=fingerprint(list(leaves.values()), ("sweep_to_zarr", dims, block, dtype.str, meta)),
     )
 
     def block_leaves(c: int) -> list[np.ndarray]:
@@ -212,7 +223,7 @@ def sweep_to_zarr(
         keep=False,
     )
     grid_store.finish()
-    return xr.open_zarr(path)
+    return xr.open_zarr(grid_store.path)
 
 
 def _outcome_dtypes(static: tuple) -> dict[str, Any]:

@@ -122,19 +122,19 @@ class ImpactSystem:
         touching = self.model.is_touching(phase)
         return jnp.stack([f_diss * v, f_cons * v, touching.astype(x.dtype)])
 
-    def antiderivatives(self, phase, t, x, v, memory, args: ImpactArgs):
+    def antiderivatives(self, phase, tau, x, v, memory, args: ImpactArgs):
         r"""$\Phi$ whose rate along the path inside a phase is `integrands` (Gear takes the
         integrals exactly from it): with $U$ the potential of the curve the particle is on
         (`ContactModel.curve_potential`, $U' = F_{cons}$ within a phase),
         $-(\tfrac12 m\dot x^2 + U)$ for the damping work (its rate is $F_{diss}\dot x$, since
-        $m\ddot x = -F_{cons} - F_{diss}$), $U$ for the conservative work, and $t$ while touching
-        for the contact time. The damping work is then the mechanical energy the path loses
+        $m\ddot x = -F_{cons} - F_{diss}$), $U$ for the conservative work, and the time `tau`
+        (since Gear's last restart) while touching, for the contact time. The damping work is then the mechanical energy the path loses
         inside the phases, the integrator's own energy error included (docs/model.md §3)."""
         law = args.law
         u = self.model.curve_potential(phase, x, memory, law)
         touching = self.model.is_touching(phase).astype(x.dtype)
         kinetic = 0.5 * self.model.mass(law) * v**2
-        return jnp.stack([-(kinetic + u), u, t * touching])
+        return jnp.stack([-(kinetic + u), u, tau * touching])
 
     def observe(self, phase, x, v, memory, args: ImpactArgs):
         f_cons, f_diss = self.forces(phase, x, v, memory, args)

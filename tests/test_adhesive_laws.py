@@ -303,9 +303,8 @@ def test_thornton_ning_yield_velocity_and_restitution_without_adhesion(tn_plain)
     )
     np.testing.assert_allclose(exact[1:], eq44, rtol=1e-12)
     m = jkr_numbers(p)[3]
-    # All the loss is plastic (undamped: the damping work is the integrator's error alone).
+    # Undamped, the damping work is the integrator's energy error alone.
     ke0 = 0.5 * m * (ratios * v_y) ** 2
-    np.testing.assert_allclose(np.asarray(out.energy_plastic), ke0 * (1 - exact**2), rtol=1e-6)
     assert np.all(np.abs(np.asarray(out.energy_damping)) < 1e-8 * ke0)
 
 

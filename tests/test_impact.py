@@ -165,6 +165,23 @@ def test_energy_bookkeeping_splits_the_loss(limestone_runs):
         assert np.all(w_p >= -1e-12 * exchanged) and np.any(w_p > 1e-3 * exchanged)
 
 
+def test_classic_scheme_without_landing_agrees():
+    """`locate_events=False` (the jump at the end of the step that crossed, as a plain DEM code
+    does it) loses the scheme's order at the phase boundaries but not the physics: at 1 m/s,
+    elastic-plastic, e and the energies within 5e-3 of the landed solve. (It once kept the
+    pre-jump state in the re-anchored coordinates of the new phase and gave e = 2.17.)"""
+    p = jaxdem.limestone(alpha_d=jnp.asarray([0.0, 0.3]))
+    landed = jaxdem.impact(p, 1.0, "elastic-plastic")
+    classic = jaxdem.impact(p, 1.0, "elastic-plastic", locate_events=False)
+    assert np.all(np.asarray(classic.status) == jaxdem.DETACHED)
+    np.testing.assert_allclose(classic.restitution, landed.restitution, rtol=5e-3)
+    ke0 = 0.5 * float(jaxdem.effective_mass(jaxdem.limestone())) * 1.0**2
+    for name in ("energy_damping", "energy_plastic", "energy_final"):
+        diff = np.abs(np.asarray(getattr(classic, name)) - np.asarray(getattr(landed, name)))
+        assert np.all(diff <= 5e-3 * ke0), (name, diff / ke0)
+    np.testing.assert_allclose(classic.contact_time, landed.contact_time, rtol=5e-3)
+
+
 @pytest.mark.parametrize("v0", [0.1, 1.0, 10.0])
 def test_hysteresis_loss_is_the_area_of_the_loop(v0):
     """alpha_d = 0, elastic-plastic: all the kinetic energy lost is the area between the

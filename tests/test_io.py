@@ -23,7 +23,7 @@ from jaxdem._cli import main
 
 
 def test_sweep_netcdf_and_zarr_are_one_labelled_dataset(tmp_path, capsys, monkeypatch):
-    from jaxdem._datasets import ZarrGrid
+    from jaxdem._datasets import ZarrGrid, write_zarr
 
     argv = ["sweep", "--model", "elastic", "--adhesion-force", "0", "--no-progress"]
     argv += ["--v0-range", "0.1:3:3", "--alpha-d-range", "0.5,0.1", "--chunk-size", "4"]
@@ -60,18 +60,32 @@ def test_sweep_netcdf_and_zarr_are_one_labelled_dataset(tmp_path, capsys, monkey
             raise Killed
         save(self, c, part)
 
-    monkeypatch.setattr(ZarrGrid, "save", interrupted)
-    with pytest.raises(Killed):
-        main([*argv, "--out", str(store)])
-    capsys.readouterr()
+    def killed_run():
+        calls.clear()
+        monkeypatch.setattr(ZarrGrid, "save", interrupted)
+        with pytest.raises(Killed):
+            main([*argv, "--out", str(store)])
+        monkeypatch.setattr(ZarrGrid, "save", save)
+        capsys.readouterr()
+
+    killed_run()
     partial = tmp_path / "sweep.zarr.partial"
     assert len(list(partial.glob("chunk_*"))) == 1
-    monkeypatch.setattr(ZarrGrid, "save", save)
-    # ... the same command resumes: it computes only the block without its marker.
-    assert main([*argv, "--out", str(store)]) == 0
+    # Another run's blocks are never mixed in: other inputs into the same store are refused.
+    other = [a.replace("0.1:3:3", "0.2:3:3") for a in argv]
+    assert main([*other, "--out", str(store)]) == 2
+    assert "different run" in capsys.readouterr().err
+    # ... the same command resumes (the path however spelt): only the unmarked block is run.
+    assert main([*argv, "--out", f"{store}/"]) == 0
     assert "resuming sweep" in capsys.readouterr().err and not partial.exists()
     xr.testing.assert_identical(xr.open_zarr(store).load(), ds.load())
-    # A Zarr store streams alone; another run's chunks are never mixed in.
+    # A store replaced while its markers survive is not trusted: the run starts afresh.
+    killed_run()
+    write_zarr(xr.open_dataset(nc), str(store))
+    assert main([*argv, "--out", str(store)]) == 0
+    assert "resuming" not in capsys.readouterr().err
+    xr.testing.assert_identical(xr.open_zarr(store).load(), ds.load())
+    # A Zarr store streams alone.
     assert main([*argv, "--out", str(store), "--out", str(nc)]) == 2
     assert "takes no other --out" in capsys.readouterr().err
 

@@ -9,8 +9,9 @@ every impact of it must satisfy physics:
 - $0 \le e \le 1$, up to the conditioning of $e$ far below the well speed: a relative energy
   error $\epsilon$ of $\tfrac12 m v_c^2$ moves $e$ by $\epsilon\kappa/2$, $\kappa = (v_c/v_0)^2$
   (up to $10^7$ in the box), so $e \le 1 + 10^{-11}\kappa$;
-- the energy balance $\tfrac12 m v_0^2 = E_{final} + E_{damping} + E_{plastic}$ closes to
-  $10^{-7}$ of the energy exchanged, $\tfrac12 m v_c^2 + E_{damping} + |E_{plastic}|$;
+- neither loss is a gain, and undamped the damping work (the mechanical energy the path loses
+  inside its phases: the integrator's error) is within $10^{-7}$ of the energy exchanged,
+  $\tfrac12 m v_c^2 + E_{damping} + |E_{plastic}|$;
 - stuck exactly when the escape energy is negative, and a detached impact's escape energy is
   its exit kinetic energy $\tfrac12 m (e v_0)^2$;
 - $\partial e/\partial\alpha_d$ (forward mode through the solve) is finite everywhere;
@@ -113,10 +114,13 @@ def test_every_impact_decided_and_physical(model, cases):
     stuck = status == jaxdem.STUCK
     assert np.all(e[stuck] == 0)
 
-    # Neither loss is a gain (beyond the integrator's error, booked as damping work).
+    # Neither loss is a gain, and undamped the damping work is only the integrator's energy
+    # error, 1e-7 of the energy exchanged.
     w_d, w_p = np.asarray(out.energy_damping), np.asarray(out.energy_plastic)
     exchanged = 0.5 * m * vc**2 + np.abs(w_d) + np.abs(w_p)
     assert np.all(w_d >= -1e-7 * exchanged) and np.all(w_p >= -1e-7 * exchanged)
+    undamped = np.broadcast_to(np.asarray(params.alpha_d), w_d.shape) == 0
+    assert np.all(np.abs(w_d[undamped]) <= 1e-7 * exchanged[undamped])
 
     escape = np.asarray(out.escape_energy)
     assert np.array_equal(escape < 0, stuck)
