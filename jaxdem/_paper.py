@@ -260,16 +260,29 @@ def fig5_data(
     grid, `n_radii` radii log-spaced from 0.1 to 1 µm, limestone preset, bisected to `rtol`;
     with each lane's status and the energy estimate. The report, `scripts/fig5.py` and the
     critical-sticking-velocity notebook all draw it (`plot_fig5`)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from ._vcs import critical_sticking_velocity
 
     radii = np.geomspace(0.1e-6, 1e-6, n_radii)
     a = np.asarray(alphas, dtype=float)
     params = limestone(r_eff=radii[None, :], alpha_d=a[:, None])
     data: dict[str, np.ndarray] = {"r_eff": radii, "alpha_d": a}
-    for model in ("elastic", "elastic-plastic"):
-        res = critical_sticking_velocity(
+    models = ("elastic", "elastic-plastic")
+
+    def solve(model: str):
+        return critical_sticking_velocity(
             params, model=model, rtol=rtol, adhesion_scaling=adhesion_scaling, progress=progress
         )
+
+    # The two models side by side (one's tracing overlaps the other's compiled solve), one
+    # after the other with progress bars (which would interleave).
+    if progress:
+        results = [solve(m) for m in models]
+    else:
+        with ThreadPoolExecutor(len(models)) as pool:
+            results = list(pool.map(solve, models))
+    for model, res in zip(models, results, strict=True):
         key = model.replace("-", "_")
         data[f"v_cs_{key}"] = _np(res.v_cs)
         data[f"status_{key}"] = np.asarray(res.status)

@@ -10,6 +10,7 @@ estimate of docs/model.md §5, the centre of the default search range.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -301,12 +302,9 @@ def critical_sticking_velocity(
     if not 0 < factor_lo < factor_hi:
         raise ValueError(f"search_range must be (a, b) with 0 < a < b, got {search_range!r}")
     check_params(params)
-    params = scale_adhesion(params, adhesion_scaling)
     static = impact_options(model, steps_per_contact, **options)
-    dict(static)["model"].check_params(params)
-    estimate = dict(static)["model"].sticking_velocity_estimate(params)
-    if estimate is None:
-        estimate = sticking_velocity_estimate(params)
+    dict(static)["model"].check_params(scale_adhesion(params, adhesion_scaling))
+    params, estimate = _scaled_estimate(dict(static)["model"], params, adhesion_scaling)
     lo = factor_lo * estimate if v_min is None else jnp.asarray(v_min, float)
     hi = factor_hi * estimate if v_max is None else jnp.asarray(v_max, float)
 
@@ -352,6 +350,16 @@ def critical_sticking_velocity(
 
 
 _VCS_FIELDS = ("v_cs", "lower", "upper", "status", "transitions", "valid")
+
+
+@functools.partial(jax.jit, static_argnums=(0, 2))
+def _scaled_estimate(model: ContactModel, params: Params, adhesion_scaling: str):
+    """The parameters with the adhesion scaled (`scale_adhesion`) and the model's estimate of
+    $v_{cs}$ (`sticking_velocity_estimate` for a model without its own): one compiled call,
+    not a dozen small ones op by op."""
+    params = scale_adhesion(params, adhesion_scaling)
+    estimate = model.sticking_velocity_estimate(params)
+    return params, sticking_velocity_estimate(params) if estimate is None else estimate
 
 
 def vcs_status_name(status: Any) -> str:
