@@ -225,7 +225,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
             f"{summary['invalid']} outside the law's range of validity"
         )
         for path in args.out:
-            print(f"  table  {path}")
+            kind = "dataset" if path.lower().rstrip("/").endswith((".nc", ".zarr")) else "table"
+            print(f"  {kind:<7} {path}")
     return 0
 
 
