@@ -303,8 +303,8 @@ def critical_sticking_velocity(
         raise ValueError(f"search_range must be (a, b) with 0 < a < b, got {search_range!r}")
     check_params(params)
     static = impact_options(model, steps_per_contact, **options)
-    dict(static)["model"].check_params(scale_adhesion(params, adhesion_scaling))
     params, estimate = _scaled_estimate(dict(static)["model"], params, adhesion_scaling)
+    dict(static)["model"].check_params(params)
     lo = factor_lo * estimate if v_min is None else jnp.asarray(v_min, float)
     hi = factor_hi * estimate if v_max is None else jnp.asarray(v_max, float)
 
