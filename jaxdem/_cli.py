@@ -17,6 +17,7 @@ from ._cli_common import (
     _float,
     _Parser,
     add_model_arguments,
+    check_plot,
     contact_model,
     json_number,
     model_options,
@@ -76,8 +77,7 @@ def _run_impact(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     check_velocity(args.v0)
     options = model_options(args)
-    if args.plot is not None and not args.plot.lower().endswith(".png"):
-        raise UserError(f"--plot must name a .png file, got {args.plot!r}")
+    check_plot(args.plot)
     options["solver"] = args.solver
     out = impact(params, args.v0, trajectory=args.plot is not None, **options)
     status = STATUS_NAMES[int(np.asarray(out.status))]

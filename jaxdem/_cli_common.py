@@ -60,15 +60,17 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
 
 
+def check_plot(path: str | None) -> None:
+    """Refuse a `--plot` file that is not a PNG (before any work is done)."""
+    if path is not None and not path.lower().endswith(".png"):
+        raise UserError(f"--plot must name a .png file, got {path!r}")
+
+
 def quantity(unit: str):
     """An argparse type: a number (SI) or a quantity with a unit, e.g. `"2 m/min"`, converted
     to `unit` by pint (`jaxdem._units`); a wrong dimension is refused naming both units."""
 
     def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            pass
         from ._units import to_si
 
         try:
@@ -83,19 +85,13 @@ def quantity(unit: str):
 def range_spec(unit: str):
     """An argparse type for a grid spec (`jaxdem.grid`'s `A:B:N[:lin]` or `x1,x2,...`) whose
     values may carry units, e.g. `"1 mm/s:10 m/s:32"`."""
-    to_si = quantity(unit)
 
     def parse(text: str):
         from ._grids import parse_range
+        from ._units import to_si
 
         try:
-            if ":" in text:
-                parts = text.split(":")
-                parts[:2] = [repr(to_si(p)) for p in parts[:2]]
-                spec = ":".join(parts)
-            else:
-                spec = ",".join(repr(to_si(p)) for p in text.split(","))
-            return parse_range(spec)
+            return parse_range(text, number=lambda x: to_si(x, unit))
         except ValueError as err:
             raise argparse.ArgumentTypeError(str(err)) from None
 

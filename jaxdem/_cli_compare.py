@@ -14,7 +14,7 @@ import math
 
 def add_compare(sub) -> None:
     """Register `jaxdem compare`."""
-    from ._cli_common import add_model_arguments
+    from ._cli_common import add_model_arguments, quantity, range_spec
 
     p = sub.add_parser(
         "compare",
@@ -29,6 +29,7 @@ def add_compare(sub) -> None:
     p.add_argument(
         "--v0-range",
         required=True,
+        type=range_spec("m/s"),
         metavar="MIN:MAX:N",
         help="impact velocities (m/s), N log-spaced from MIN to MAX",
     )
@@ -38,7 +39,9 @@ def add_compare(sub) -> None:
         metavar="A,B",
         help="laws to compare (default: elastic,elastic-plastic,jkr,dmt,thornton-ning)",
     )
-    p.add_argument("--v-loop", type=float, default=None, metavar="V", help="loop velocity (m/s)")
+    p.add_argument(
+        "--v-loop", type=quantity("m/s"), default=None, metavar="V", help="loop velocity (m/s)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, metavar="F.png", help="draw the comparison here")
     p.set_defaults(run=_run_compare)
@@ -47,22 +50,17 @@ def add_compare(sub) -> None:
 def _run_compare(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ._cli_common import UserError, json_number, params_from_args, print_json
+    from ._cli_common import UserError, check_plot, json_number, params_from_args, print_json
     from ._compare import LAWS, compare_laws, comparison_table
-    from ._grids import parse_range
     from ._model import model_names
 
     params = params_from_args(args)
-    try:
-        v0 = np.asarray(parse_range(args.v0_range), dtype=float)
-    except ValueError as err:
-        raise UserError(f"--v0-range: {err}") from None
+    v0 = np.asarray(args.v0_range, dtype=float)
     models = LAWS if args.models is None else tuple(m.strip() for m in args.models.split(","))
     unknown = [m for m in models if m not in model_names()]
     if unknown:
         raise UserError(f"--models: unknown law(s) {unknown}; choose from {model_names()}")
-    if args.plot is not None and not args.plot.lower().endswith(".png"):
-        raise UserError(f"--plot must name a .png file, got {args.plot!r}")
+    check_plot(args.plot)
     cmp = compare_laws(params, v0, models, v_loop=args.v_loop)
     rows = comparison_table(cmp)
     if args.plot is not None:

@@ -97,6 +97,7 @@ def _run_fit(args: argparse.Namespace) -> int:
     from ._calibrate import FITTABLE, fit_restitution_curve
     from ._cli_common import (
         UserError,
+        check_plot,
         contact_model,
         json_number,
         model_options,
@@ -114,8 +115,7 @@ def _run_fit(args: argparse.Namespace) -> int:
             f"{args.data}: {len(v0)} points for {len(names)} parameters: a fit needs more "
             "points than parameters"
         )
-    if args.plot is not None and not args.plot.lower().endswith(".png"):
-        raise UserError(f"--plot must name a .png file, got {args.plot!r}")
+    check_plot(args.plot)
     params = params_from_args(args)
     model = contact_model(args)
     steps = model_options(args)["steps_per_contact"]

@@ -84,30 +84,45 @@ def _remove_checkpoint(folder: str) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
-def _tally(ds) -> tuple[dict[str, int], float]:
-    """The summary counts of a sweep's Zarr store and the largest h_max/R_eff of its invalid
-    impacts, read a slab of at most ~1e6 points at a time (never the whole store)."""
+def _counts(status, valid, ratio) -> tuple[dict[str, int], float]:
+    """The summary counts of impacts (`status`, `valid` arrays) and the largest h_max/R_eff
+    (`ratio`, an array like them) of the invalid ones."""
     import numpy as np
 
     from ._impact import DETACHED, STUCK, UNDECIDED
 
+    status, valid = np.asarray(status), np.asarray(valid).astype(bool)
+    counts = {
+        "n_impacts": int(status.size),
+        "stuck": int(np.sum(status == STUCK)),
+        "detached": int(np.sum(status == DETACHED)),
+        "undecided": int(np.sum(status == UNDECIDED)),
+        "invalid": int(np.sum(~valid)),
+    }
+    worst = float(np.max(np.asarray(ratio)[~valid])) if counts["invalid"] else 0.0
+    return counts, worst
+
+
+def _tally(ds) -> tuple[dict[str, int], float]:
+    """`_counts` of a sweep's Zarr store, read a slab of at most ~1e6 points at a time (never
+    the whole store)."""
     dim = ds.status.dims[0]
     per = max(1, ds.status.size // ds.sizes[dim])
     step = max(1, 1_000_000 // per)
-    counts = dict(n_impacts=0, stuck=0, detached=0, undecided=0, invalid=0)
-    worst = 0.0
+    total, worst = dict.fromkeys(("n_impacts", "stuck", "detached", "undecided", "invalid"), 0), 0.0
     for i in range(0, ds.sizes[dim], step):
         slab = ds.isel({dim: slice(i, i + step)})
-        status, valid = np.asarray(slab.status), np.asarray(slab.valid)
-        counts["n_impacts"] += status.size
-        for name, code in (("stuck", STUCK), ("detached", DETACHED), ("undecided", UNDECIDED)):
-            counts[name] += int(np.sum(status == code))
-        counts["invalid"] += int(np.sum(~valid))
-        if not np.all(valid):
-            r_eff = slab["r_eff"] if "r_eff" in slab.variables else slab.attrs["r_eff"]
-            ratio = (slab.max_overlap / r_eff).broadcast_like(slab.status)
-            worst = max(worst, float(np.max(np.asarray(ratio)[~valid])))
-    return counts, worst
+        r_eff = slab["r_eff"] if "r_eff" in slab.variables else slab.attrs["r_eff"]
+        ratio = (slab.max_overlap / r_eff).broadcast_like(slab.status)
+        counts, top = _counts(slab.status, slab.valid, ratio)
+        total = {k: total[k] + counts[k] for k in total}
+        worst = max(worst, top)
+    return total, worst
+
+
+def _extension_is(path: str, suffixes) -> bool:
+    """Whether `path` ends in one of `suffixes` (case and a trailing slash ignored)."""
+    return path.lower().rstrip("/").endswith(suffixes)
 
 
 #: The file formats of `jaxdem sweep --out` and `jaxdem vcs --out`.
@@ -158,16 +173,15 @@ def _run_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ._grids import grid
-    from ._impact import DETACHED, STUCK, UNDECIDED
     from ._sweep import sweep, sweep_to_zarr
 
     _check_chunk(args)
     if not args.out:
         raise UserError("give at least one --out FILE (.csv, .npz, .json, .nc or .zarr)")
     for path in args.out:
-        if not path.lower().rstrip("/").endswith(SWEEP_FORMATS):
+        if not _extension_is(path, SWEEP_FORMATS):
             raise UserError(f"--out must end in .csv, .npz, .json, .nc or .zarr, got {path!r}")
-    stream = [p for p in args.out if p.lower().rstrip("/").endswith(".zarr")]
+    stream = [p for p in args.out if _extension_is(p, ".zarr")]
     if stream and len(args.out) > 1:
         raise UserError(
             "--out F.zarr is written chunk by chunk while the sweep runs and takes no other "
@@ -197,16 +211,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
         for path in args.out:
             table.write(path)
         _remove_checkpoint(checkpoint)
-        status, valid = table["status"], table["valid"].astype(bool)
-        counts = {
-            "n_impacts": int(status.size),
-            "stuck": int(np.sum(status == STUCK)),
-            "detached": int(np.sum(status == DETACHED)),
-            "undecided": int(np.sum(status == UNDECIDED)),
-            "invalid": int(np.sum(~valid)),
-        }
-        ratio = table["max_overlap"][~valid] / table["r_eff"][~valid]
-        worst = float(np.max(ratio)) if ratio.size else 0.0
+        ratio = table["max_overlap"] / table["r_eff"]
+        counts, worst = _counts(table["status"], table["valid"], ratio)
     if counts["invalid"]:
         warn_invalid(args.command, counts["invalid"], counts["n_impacts"], worst)
     summary = {
@@ -225,7 +231,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
             f"{summary['invalid']} outside the law's range of validity"
         )
         for path in args.out:
-            kind = "dataset" if path.lower().rstrip("/").endswith((".nc", ".zarr")) else "table"
+            kind = "dataset" if _extension_is(path, (".nc", ".zarr")) else "table"
             print(f"  {kind:<7} {path}")
     return 0
 
@@ -281,7 +287,7 @@ def _run_vcs(args: argparse.Namespace) -> int:
         raise UserError(f"--rtol must be in (0, 1), got {args.rtol}")
     if args.n_scan < 2:
         raise UserError(f"--n-scan must be >= 2, got {args.n_scan}")
-    if args.out is not None and not args.out.lower().rstrip("/").endswith(SWEEP_FORMATS):
+    if args.out is not None and not _extension_is(args.out, SWEEP_FORMATS):
         raise UserError(f"--out must end in .csv, .npz, .json, .nc or .zarr, got {args.out!r}")
     checkpoint = None if args.out is None else checkpoint_folder(args.out)
     axes = _axes(args, PARAM_NAMES)
@@ -386,7 +392,7 @@ def _write_vcs(path: str, result: dict[str, Any], axes: dict[str, Any]) -> None:
     import numpy as np
 
     lower = path.lower().rstrip("/")
-    if lower.endswith((".nc", ".zarr")):
+    if _extension_is(path, (".nc", ".zarr")):
         from ._datasets import grid_dataset, write_netcdf, write_zarr
 
         fields = {}
@@ -396,7 +402,7 @@ def _write_vcs(path: str, result: dict[str, Any], axes: dict[str, Any]) -> None:
                 fields[name] = np.asarray(values, dtype=object)
             elif name == "valid":
                 fields[name] = np.asarray(values, dtype=bool)
-            elif name not in ("r_eff", "alpha_d") or name not in axes:
+            elif name not in axes:  # a swept input is a coordinate, not a variable
                 fields[name] = np.asarray([np.nan if x is None else x for x in values], float)
         attrs = {
             k: str(v) for k, v in result.items() if k not in VCS_COLUMNS and k not in ("axes",)

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 
-def parse_range(text: str) -> np.ndarray:
-    """A 1-D grid from a command-line spec (SI values).
+def parse_range(text: str, number: Any = float) -> np.ndarray:
+    """A 1-D grid from a command-line spec (SI values; `number` reads each value, e.g. a
+    quantity with a unit, `jaxdem._units.to_si`).
 
     - `"A:B:N"`: N values from A to B inclusive, **log-spaced** (A and B non-zero, same sign);
     - `"A:B:N:lin"`: N values, linearly spaced;
@@ -24,7 +25,7 @@ def parse_range(text: str) -> np.ndarray:
         parts = text.split(":")
         if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] not in ("log", "lin")):
             raise ValueError(f"range must be A:B:N, A:B:N:log or A:B:N:lin, got {text!r}")
-        a, b = _number(parts[0], text), _number(parts[1], text)
+        a, b = _number(parts[0], text, number), _number(parts[1], text, number)
         try:
             n = int(parts[2])
         except ValueError:
@@ -39,14 +40,16 @@ def parse_range(text: str) -> np.ndarray:
                 "(use A:B:N:lin for a linear one)"
             )
         return np.geomspace(a, b, n)
-    return np.array([_number(x, text) for x in text.split(",")], dtype=float)
+    return np.array([_number(x, text, number) for x in text.split(",")], dtype=float)
 
 
-def _number(x: str, text: str) -> float:
+def _number(x: str, text: str, number: Any = float) -> float:
     try:
-        v = float(x)
-    except ValueError:
-        raise ValueError(f"invalid number {x!r} in {text!r}") from None
+        v = float(number(x))
+    except ValueError as err:
+        if number is float:
+            raise ValueError(f"invalid number {x!r} in {text!r}") from None
+        raise ValueError(f"{err} (in {text!r})") from None
     if not math.isfinite(v):
         raise ValueError(f"invalid number {x!r} in {text!r}")
     return v
