@@ -195,15 +195,14 @@ def run_chunks(
     n = len(flat[0])
     n_devices = batch_sharding(devices).mesh.size
     size, n_chunks = chunk_layout(n, chunk_size, n_devices)
-    blocks = [(c * size, min((c + 1) * size, n)) for c in range(n_chunks)]
     store = None
     if checkpoint is not None:
         key = fingerprint(flat, (desc, settings))
         store = Checkpoint(checkpoint, key, n_chunks, size)
     parts = run_blocks(
         kernel,
-        lambda c: [x[slice(*blocks[c])] for x in flat],
-        blocks,
+        lambda c: [x[c * size : (c + 1) * size] for x in flat],
+        [min(size, n - c * size) for c in range(n_chunks)],
         devices=devices,
         progress=progress,
         desc=desc,
@@ -215,7 +214,7 @@ def run_chunks(
 def run_blocks(
     kernel: Callable[..., dict[str, Array]],
     leaves_of: Callable[[int], Sequence[np.ndarray]],
-    blocks: Sequence[tuple[int, int]],
+    sizes: Sequence[int],
     *,
     devices: Sequence[Any] | None = None,
     progress: bool = False,
@@ -223,9 +222,9 @@ def run_blocks(
     store: Any = None,
     keep: bool = True,
 ) -> list[dict[str, np.ndarray]]:
-    """Run `kernel` over consecutive blocks of lanes, `blocks[c] = (start, stop)`, whose host
-    inputs are `leaves_of(c)`; each block is padded to the largest (rounded up to the device
-    count), so one compiled function serves them all.
+    """Run `kernel` over blocks of lanes, `sizes[c]` lanes in block `c`, whose host inputs are
+    `leaves_of(c)`; each block is padded to the largest (rounded up to the device count), so
+    one compiled function serves them all.
 
     `store` (a `Checkpoint`, or anything with its `done()`, `load(c)` and `save(c, part)`)
     receives every finished block at once and supplies the blocks an earlier run finished;
@@ -233,23 +232,23 @@ def run_blocks(
     """
     sharding = batch_sharding(devices)
     n_devices = sharding.mesh.size
-    size = -(-max(stop - start for start, stop in blocks) // n_devices) * n_devices
+    size = -(-max(sizes) // n_devices) * n_devices
     done: set[int] = set() if store is None else set(store.done())
     if done and jax.process_index() == 0:
         sys.stderr.write(
-            f"jaxdem: resuming {desc} from {str(store.folder)!r}: {len(done)} of {len(blocks)} "
+            f"jaxdem: resuming {desc} from {str(store.folder)!r}: {len(done)} of {len(sizes)} "
             "chunks already done\n"
         )
-    bar = progress_bar(len(blocks), progress, desc, initial=len(done))
+    bar = progress_bar(len(sizes), progress, desc, initial=len(done))
     parts: list[dict[str, np.ndarray]] = []
-    for c, (start, stop) in enumerate(blocks):
+    for c, k in enumerate(sizes):
         if c in done:
             if keep:
                 parts.append(store.load(c))
             continue
         leaves = [shard_batch(pad(np.asarray(x), size), sharding) for x in leaves_of(c)]
         out = kernel(*leaves)
-        part = {name: to_host(v)[: stop - start] for name, v in out.items()}
+        part = {name: to_host(v)[:k] for name, v in out.items()}
         if store is not None and jax.process_index() == 0:
             store.save(c, part)
         if keep:

@@ -237,8 +237,9 @@ RUN_KEY = "jaxdem_run_key"
 class ZarrGrid:
     r"""A Zarr store holding one variable per outcome on a grid, written block by block.
 
-    `axes` (name → 1-D coordinate values) are the dimensions, in order; `fields` (name →
-    dtype) the outcome variables, each chunked in `block` (`block_shape`); `constants` (name →
+    `axes` (name → 1-D coordinate values) are the dimensions, in order; `fields` the names of
+    the outcome variables, each chunked in `block` (`block_shape`) and created with the dtype
+    of the first block saved; `constants` (name →
     (dims, values)) variables known in full beforehand (e.g. an adhesion force scaled with the
     radius); `attrs` the dataset's attributes. Unwritten points read as NaN (floats), 0 (the
     status: not computed) or False.
@@ -258,7 +259,7 @@ class ZarrGrid:
         self,
         path: str,
         axes: dict[str, np.ndarray],
-        fields: dict[str, Any],
+        fields: tuple[str, ...],
         block: tuple[int, ...],
         *,
         constants: dict[str, tuple[tuple[str, ...], np.ndarray]],
@@ -275,7 +276,8 @@ class ZarrGrid:
         self.dims = tuple(axes)
         self.shape = tuple(len(v) for v in axes.values())
         self.slices = grid_blocks(self.shape, block)
-        self.fields = dict(fields)
+        self.fields = tuple(fields)
+        self.block = tuple(block)
         size = int(np.prod(block))
         self.checkpoint = Checkpoint(self.path + ".partial", key, len(self.slices), size)
         self.folder = self.checkpoint.folder
@@ -292,18 +294,6 @@ class ZarrGrid:
         template = xr.Dataset(data_vars=data, coords=coords, attrs={**attrs, RUN_KEY: key})
         template.to_zarr(self.path, mode="w", consolidated=False)
         self.group = zarr.open_group(self.path, mode="r+")
-        for name, dtype in self.fields.items():
-            dtype = np.dtype(dtype)
-            fill = np.nan if dtype.kind == "f" else (False if dtype.kind == "b" else 0)
-            self.group.create_array(
-                name,
-                shape=self.shape,
-                chunks=block,
-                dtype=dtype,
-                fill_value=fill,
-                dimension_names=self.dims,
-                attributes=_json_attrs(_attrs(name)),
-            )
 
     def _run_key(self) -> str | None:
         """The key of the run writing the store at `path` (None: no store, or a finished one)."""
@@ -320,7 +310,19 @@ class ZarrGrid:
 
     def save(self, c: int, part: dict[str, np.ndarray]) -> None:
         for name in self.fields:
-            self.group[name][self.slices[c]] = np.asarray(part[name]).reshape(self.extent(c))
+            values = np.asarray(part[name])
+            if name not in self.group:  # the first block: the variable, with its dtype
+                kind = values.dtype.kind
+                self.group.create_array(
+                    name,
+                    shape=self.shape,
+                    chunks=self.block,
+                    dtype=values.dtype,
+                    fill_value=np.nan if kind == "f" else (False if kind == "b" else 0),
+                    dimension_names=self.dims,
+                    attributes=_json_attrs(_attrs(name)),
+                )
+            self.group[name][self.slices[c]] = values.reshape(self.extent(c))
         self.checkpoint.save(c, {})  # the marker, after the data
 
     def load(self, c: int) -> dict[str, np.ndarray]:

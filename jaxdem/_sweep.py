@@ -75,16 +75,9 @@ def sweep(
     check_velocity(v0)
     params = scale_adhesion(params, adhesion_scaling)
     flat, _ = flat_inputs((*params, v0))
-    static = impact_options(model, steps_per_contact, **options)
-    dict(static)["model"].check_params(params)
-    settings = options_meta(static)
-    meta = {"model": settings.pop("model"), "adhesion_scaling": adhesion_scaling, **settings}
-
-    def kernel(*leaves):
-        return _outcome_arrays(Params(*leaves[:-1]), leaves[-1], static)
-
+    static, meta = _settings(params, model, steps_per_contact, adhesion_scaling, options)
     out = run_chunks(
-        kernel,
+        functools.partial(_kernel, static),
         flat,
         chunk_size=chunk_size,
         devices=devices,
@@ -173,10 +166,7 @@ def sweep_to_zarr(
     check_velocity(leaves["v0"])
     mesh_params = scale_adhesion(mesh_params, adhesion_scaling)
     leaves.update(zip(PARAM_NAMES, (np.asarray(x, dtype=dtype) for x in mesh_params), strict=True))
-    static = impact_options(model, steps_per_contact, **options)
-    dict(static)["model"].check_params(mesh_params)
-    settings = options_meta(static)
-    meta = {"model": settings.pop("model"), "adhesion_scaling": adhesion_scaling, **settings}
+    static, meta = _settings(mesh_params, model, steps_per_contact, adhesion_scaling, options)
 
     fixed = {n: float(v.reshape(-1)[0]) for n, v in leaves.items() if v.size == 1}
     constants = {
@@ -188,7 +178,7 @@ def sweep_to_zarr(
     grid_store = ZarrGrid(
         path,
         {n: swept[n] for n in swept} if swept else {"impact": np.arange(1)},
-        _outcome_dtypes(static),
+        OUTCOME_COLUMNS,
         block,
         constants=constants,
         attrs=dataset_attrs(meta, fixed),
@@ -205,17 +195,10 @@ def sweep_to_zarr(
             out.append(np.broadcast_to(x, extent).reshape(-1))
         return out
 
-    def kernel(*flat):
-        return _outcome_arrays(Params(*flat[:-1]), flat[-1], static)
-
-    bounds = []
-    for sl in grid_store.slices:
-        start = int(np.ravel_multi_index([s.start for s in sl], shape))
-        bounds.append((start, start + int(np.prod([s.stop - s.start for s in sl]))))
     run_blocks(
-        kernel,
+        functools.partial(_kernel, static),
         block_leaves,
-        bounds,
+        [int(np.prod(grid_store.extent(c))) for c in range(len(grid_store.slices))],
         devices=devices,
         progress=progress,
         desc="sweep",
@@ -226,13 +209,22 @@ def sweep_to_zarr(
     return xr.open_zarr(grid_store.path)
 
 
-def _outcome_dtypes(static: tuple) -> dict[str, Any]:
-    """The dtype of every outcome of `_outcome_arrays` (by `jax.eval_shape`, nothing runs)."""
-    lane = jax.ShapeDtypeStruct((1,), jax.dtypes.canonicalize_dtype(np.float64))
-    shapes = jax.eval_shape(
-        lambda *x: _outcome_arrays(Params(*x[:-1]), x[-1], static), *[lane] * (len(PARAM_NAMES) + 1)
-    )
-    return {name: shapes[name].dtype for name in OUTCOME_COLUMNS}
+def _settings(params, model, steps_per_contact, adhesion_scaling, options):
+    """`impact`'s static keywords for a sweep (the model checked against the scaled
+    `params`), and the settings a table or dataset records (`meta`)."""
+    static = impact_options(model, steps_per_contact, **options)
+    dict(static)["model"].check_params(params)
+    settings = options_meta(static)
+    return static, {
+        "model": settings.pop("model"),
+        "adhesion_scaling": adhesion_scaling,
+        **settings,
+    }
+
+
+def _kernel(static: tuple, *leaves) -> dict[str, Array]:
+    """One batched impact of flat lanes: the `Params` fields, then v0."""
+    return _outcome_arrays(Params(*leaves[:-1]), leaves[-1], static)
 
 
 def _require_zarr():
