@@ -42,11 +42,7 @@ def plot_impact(outcome: Outcome, title: str = "", axes: Any = None):
         fig = axes[0].figure
     ax_f, ax_t = axes
     ax_f.plot(traj.h * 1e9, traj.force * 1e9, lw=1.2)
-    ax_f.axhline(0, color="0.6", lw=0.6)
-    ax_f.axvline(0, color="0.6", lw=0.6)
-    ax_f.set_xlabel("overlap h (nm)")
-    ax_f.set_ylabel("normal force F (nN)")
-    ax_f.set_title("force–displacement")
+    loop_axes(ax_f, "force–displacement")
     ax_t.plot(traj.t * 1e9, traj.h * 1e9, lw=1.2)
     ax_t.axhline(0, color="0.6", lw=0.6)
     ax_t.set_xlabel("time t (ns)")

@@ -44,7 +44,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._jkr import DETACHMENTS, U_END, contact_radius, jkr_force, jkr_potential
+from ._dmt import _power
+from ._jkr import DETACHMENTS, U_END, contact_radius, jkr_force, jkr_overlap, jkr_potential
 from ._model import ContactModel, Scales, register_model
 from ._params import (
     HERTZ_TIME_FACTOR,
@@ -88,11 +89,6 @@ def _safe(x, ok):
     return jnp.where(ok, x, jnp.ones_like(x))
 
 
-def _power(x: Array, p: float) -> Array:
-    pos = x > 0
-    return jnp.where(pos, jnp.where(pos, x, 1.0) ** p, 0.0)
-
-
 def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
     r"""The elastic curve of radius $\rho R$ at overlap `x_rel` from its contact point:
     `(F, a, U)` — force, contact radius and potential ($U = 0$ at `x_rel` = 0). JKR for
@@ -113,7 +109,7 @@ def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
 def _break_overlap(rho: Array, c: TNCoefficients, u_end: float) -> Array:
     """`x_rel` where the curve of radius $\\rho R$ breaks (0 without adhesion)."""
     d = c.d_ratio * rho ** (1.0 / 3.0)
-    return jnp.where(c.adhesive, d * (u_end**4 - u_end), 0.0)
+    return jnp.where(c.adhesive, d * jkr_overlap(u_end), 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
