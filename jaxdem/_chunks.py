@@ -81,6 +81,25 @@ def pad(x: np.ndarray, size: int) -> np.ndarray:
     return np.concatenate([x, np.repeat(x[-1:], size - len(x), axis=0)])
 
 
+#: Batches up to this many lanes are padded to the next power of two (`lane_bucket`).
+BUCKET_LIMIT = 1024
+
+
+def lane_bucket(n: int, multiple: int = 1) -> int:
+    """The number of lanes a batch of `n` runs in: the next power of two up to `BUCKET_LIMIT`
+    (then `n` itself), rounded up to a multiple of `multiple` (the device count).
+
+    A compiled solve is specialised to its number of lanes; padding to a few sizes (with copies
+    of a real lane, discarded afterwards) lets one compiled program serve every batch of 3 or
+    4 impacts, of 5 to 8, and so on, in a session and in the persistent compilation cache,
+    for at most twice the lanes. A batch runs in lockstep until its slowest lane ends, and a
+    copy of a lane ends with it, so the padding costs only the per-lane arithmetic.
+    """
+    n = max(int(n), 1)
+    lanes = 1 << (n - 1).bit_length() if n <= BUCKET_LIMIT else n
+    return -(-lanes // multiple) * multiple
+
+
 def chunk_layout(n: int, chunk_size: int | None, n_devices: int) -> tuple[int, int]:
     """(lanes per chunk, number of chunks); the chunk is a multiple of the device count."""
     size = n if chunk_size is None else min(int(chunk_size), n)
@@ -223,8 +242,9 @@ def run_blocks(
     keep: bool = True,
 ) -> list[dict[str, np.ndarray]]:
     """Run `kernel` over blocks of lanes, `sizes[c]` lanes in block `c`, whose host inputs are
-    `leaves_of(c)`; each block is padded to the largest (rounded up to the device count), so
-    one compiled function serves them all.
+    `leaves_of(c)`; each block is padded to the largest (to its `lane_bucket`, a multiple of
+    the device count), so one compiled function serves them all, and other batches of a
+    similar size.
 
     `store` (a `Checkpoint`, or anything with its `done()`, `load(c)` and `save(c, part)`)
     receives every finished block at once and supplies the blocks an earlier run finished;
@@ -232,7 +252,7 @@ def run_blocks(
     """
     sharding = batch_sharding(devices)
     n_devices = sharding.mesh.size
-    size = -(-max(sizes) // n_devices) * n_devices
+    size = lane_bucket(max(sizes), n_devices)
     done: set[int] = set() if store is None else set(store.done())
     if done and jax.process_index() == 0:
         sys.stderr.write(

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._chunks import lane_bucket
 from ._gear import GearOptions, gear_solve, gear_solve_batch
 from ._model import ContactModel, resolve_model
 from ._params import Params, check_params, check_velocity
@@ -291,25 +293,48 @@ _solve_batch_differentiable.defvjp(_solve_batch_fwd, _solve_batch_bwd)
 
 
 @functools.partial(jax.jit, static_argnums=(0,))
-def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    """The solve vmapped over the flattened broadcast of all inputs."""
-    leaves = list(params) + [v0]
-    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
-    flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
+def _impact_lanes(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
+    """The solve over 1-D lanes: the compiled program, one per configuration and lane count."""
     solve = functools.partial(
         _solve_differentiable if config.autodiff == "reverse" else _solve, config
     )
-    params, v0 = Params(*flat[:-1]), flat[-1]
     if config.trajectory:
         # A trajectory buffer written at a per-lane step index is copied whole at every step
         # under vmap; one lane after another (lax.map) writes it in place.
-        out = jax.lax.map(lambda a: solve(*a), (params, v0))
-    elif config.solver == "gear" and config.locate_events:
+        return jax.lax.map(lambda a: solve(*a), (params, v0))
+    if config.solver == "gear" and config.locate_events:
         batch = _solve_batch_differentiable if config.autodiff == "reverse" else _solve_batch
-        out = batch(config, params, v0)
-    else:
-        out = jax.vmap(solve)(params, v0)
-    return {k: o.reshape(shape + o.shape[1:]) for k, o in out.items()}
+        return batch(config, params, v0)
+    return jax.vmap(solve)(params, v0)
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _to_lanes(lanes: int, params: Params, v0: Array) -> tuple[Params, Array]:
+    """Every input broadcast together, flattened, and padded to `lanes` with copies of the
+    last lane."""
+    leaves = list(params) + [v0]
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
+    flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
+    flat = [jnp.pad(x, (0, lanes - x.shape[0]), mode="edge") for x in flat]
+    return Params(*flat[:-1]), flat[-1]
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _from_lanes(shape: tuple, out: dict[str, Array]) -> dict[str, Array]:
+    """The real lanes of `out`, in the inputs' broadcast `shape`."""
+    n = math.prod(shape)
+    return {k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()}
+
+
+def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
+    """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
+    `lane_bucket` (so that batches of similar sizes share one compiled program; not for
+    trajectories, whose lanes run one after another)."""
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in list(params) + [v0]))
+    n = math.prod(shape)
+    lanes = n if config.trajectory else lane_bucket(n)
+    params, v0 = _to_lanes(lanes, params, v0)
+    return _from_lanes(shape, _impact_lanes(config, params, v0))
 
 
 def _common_dtype(params: Params, v0: Any):

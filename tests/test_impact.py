@@ -227,6 +227,27 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
     np.testing.assert_allclose(e, antypov_elliott_restitution(0.2), atol=2e-4)
 
 
+def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
+    """A batch runs padded to its lane bucket (the next power of two): 33 impacts run in the
+    64-lane program of the fixture's 40, compiled once, and the padding lanes (copies of a
+    real one) change nothing — bit for bit the same as the 40-lane batch, which the test above
+    compares with the one-lane solve under vmap."""
+    from jaxdem._chunks import lane_bucket
+    from jaxdem._impact import _impact_lanes
+
+    alpha, v0, out = no_adhesion
+    assert [lane_bucket(n) for n in (1, 2, 3, 33, 40, 64, 65, 1024, 1025)] == [
+        1, 2, 4, 64, 64, 64, 128, 1024, 1025
+    ]  # fmt: skip
+    assert len(v0) == 40
+    p = jaxdem.limestone(adhesion_force=0.0, alpha_d=jnp.asarray(alpha[:33]))
+    compiled = _impact_lanes._cache_size()
+    part = jaxdem.impact(p, jnp.asarray(v0[:33]), "elastic")
+    assert _impact_lanes._cache_size() == compiled  # no new program
+    for name in ("restitution", "n_steps", "energy_damping", "contact_time", "max_overlap"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(out, name)[:33], err_msg=name)
+
+
 @pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
 def test_grad_of_restitution_matches_central_difference(model):
     p = jaxdem.limestone(alpha_d=0.3)
