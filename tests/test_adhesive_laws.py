@@ -327,12 +327,14 @@ def test_thornton_ning_adhesive_limits(af):
     assert np.all(np.asarray(both.yielded))
     ke0 = 0.5 * m * np.asarray(v0) ** 2
     assert np.all(np.abs(np.asarray(both.energy_damping)) < 1e-8 * ke0)  # undamped
-    # The diffrax reference agrees with Gear, damped.
+    # The diffrax reference agrees with Gear, damped (three impacts: the program above).
     damped = af._replace(alpha_d=jnp.asarray(0.1))
-    gear = jaxdem.impact(damped, 20 * v_s, "thornton-ning")
-    ref = jaxdem.impact(damped, 20 * v_s, "thornton-ning", solver="diffrax")
-    assert int(gear.status) == int(ref.status) == jaxdem.DETACHED
-    assert float(gear.restitution) == pytest.approx(float(ref.restitution), rel=1e-5)
+    v_fast = jnp.asarray(v_s * np.array([5.0, 10.0, 20.0]))
+    gear = jaxdem.impact(damped, v_fast, "thornton-ning")
+    ref = jaxdem.impact(damped, v_fast, "thornton-ning", solver="diffrax")
+    assert np.all(np.asarray(gear.status) == jaxdem.DETACHED)
+    np.testing.assert_array_equal(gear.status, ref.status)
+    np.testing.assert_allclose(gear.restitution, ref.restitution, rtol=1e-5)
 
 
 def test_compare_cli(af, tmp_path, capsys):
