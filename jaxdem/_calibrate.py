@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from ._chunks import lane_bucket, pad
 from ._impact import DETACHED, ImpactConfig, _common_dtype
 from ._impact import _solve as _solve_impact
 from ._materials import limestone
@@ -519,16 +520,20 @@ def fit_restitution_curve(
         w = 1.0 / sig
     else:
         w = 1.0 / e if relative else np.ones_like(e)
+    # The data padded to its lane bucket with points of weight 0 (they add nothing to the loss),
+    # so that curves of similar lengths share one compiled fit.
+    n, lanes = v.size, lane_bucket(v.size)
     values, jac, curve, status, loss, hist, iters = _fit_curve(
         _config(model, steps_per_contact),
         tuple(fit),
         p,
-        jnp.asarray(v, dtype),
-        jnp.asarray(e, dtype),
-        jnp.asarray(w, dtype),
+        jnp.asarray(pad(v, lanes), dtype),
+        jnp.asarray(pad(e, lanes), dtype),
+        jnp.asarray(np.concatenate([w, np.zeros(lanes - n)]), dtype),
         int(max_iter),
     )
-    jac = np.asarray(jac) * w[:, None]  # weighted Jacobian of the residuals
+    jac, curve, status = np.asarray(jac)[:n], np.asarray(curve)[:n], np.asarray(status)[:n]
+    jac = jac * w[:, None]  # weighted Jacobian of the residuals
     resid = (np.asarray(curve) - e) * w
     dof = v.size - len(fit)
     s2 = 1.0 if sigma is not None else float(np.sum(resid**2) / dof)
