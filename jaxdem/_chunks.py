@@ -81,22 +81,31 @@ def pad(x: np.ndarray, size: int) -> np.ndarray:
     return np.concatenate([x, np.repeat(x[-1:], size - len(x), axis=0)])
 
 
-#: Batches up to this many lanes are padded to the next power of two (`lane_bucket`).
+#: Batches up to this many lanes run in a few sizes (`lane_bucket`); larger ones as they are.
 BUCKET_LIMIT = 1024
+#: ... the next power of two up to this size, then the next multiple of it.
+BUCKET_STEP = 64
 
 
 def lane_bucket(n: int, multiple: int = 1) -> int:
-    """The number of lanes a batch of `n` runs in: the next power of two up to `BUCKET_LIMIT`
-    (then `n` itself), rounded up to a multiple of `multiple` (the device count).
+    """The number of lanes a batch of `n` runs in: the next power of two up to `BUCKET_STEP`
+    (64), then the next multiple of 64 up to `BUCKET_LIMIT` (1024), then `n` itself; rounded
+    up to a multiple of `multiple` (the device count).
 
     A compiled solve is specialised to its number of lanes; padding to a few sizes (with copies
     of a real lane, discarded afterwards) lets one compiled program serve every batch of 3 or
-    4 impacts, of 5 to 8, and so on, in a session and in the persistent compilation cache,
-    for at most twice the lanes. A batch runs in lockstep until its slowest lane ends, and a
-    copy of a lane ends with it, so the padding costs only the per-lane arithmetic.
+    4 impacts, of 5 to 8, ..., of 577 to 640, in a session and in the persistent compilation
+    cache. A batch runs in lockstep until its slowest lane ends, and a copy of a lane ends with
+    it, so the padding costs only per-lane arithmetic: at most twice the lanes of a batch of up
+    to 64 (where a step costs little more for more lanes), fewer than 64 lanes more above.
     """
     n = max(int(n), 1)
-    lanes = 1 << (n - 1).bit_length() if n <= BUCKET_LIMIT else n
+    if n <= BUCKET_STEP:
+        lanes = 1 << (n - 1).bit_length()
+    elif n <= BUCKET_LIMIT:
+        lanes = -(-n // BUCKET_STEP) * BUCKET_STEP
+    else:
+        lanes = n
     return -(-lanes // multiple) * multiple
 
 

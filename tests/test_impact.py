@@ -228,7 +228,7 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
 
 
 def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
-    """A batch runs padded to its lane bucket (the next power of two): 33 impacts run in the
+    """A batch runs padded to its lane bucket (here the next power of two): 33 impacts run in the
     64-lane program of the fixture's 40, compiled once, and the padding lanes (copies of a
     real one) change nothing — bit for bit the same as the 40-lane batch, which the test above
     compares with the one-lane solve under vmap."""
@@ -236,9 +236,10 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
     from jaxdem._impact import _impact_lanes
 
     alpha, v0, out = no_adhesion
-    assert [lane_bucket(n) for n in (1, 2, 3, 33, 40, 64, 65, 1024, 1025)] == [
-        1, 2, 4, 64, 64, 64, 128, 1024, 1025
+    assert [lane_bucket(n) for n in (1, 2, 3, 33, 40, 64, 65, 600, 1024, 1025)] == [
+        1, 2, 4, 64, 64, 64, 128, 640, 1024, 1025
     ]  # fmt: skip
+    assert lane_bucket(5, multiple=4) == 8 and lane_bucket(65, multiple=3) == 129
     assert len(v0) == 40
     p = jaxdem.limestone(adhesion_force=0.0, alpha_d=jnp.asarray(alpha[:33]))
     compiled = _impact_lanes._cache_size()
