@@ -90,7 +90,7 @@ BUCKET_STEP = 64
 def lane_bucket(n: int, multiple: int = 1) -> int:
     """The number of lanes a batch of `n` runs in: the next power of two up to `BUCKET_STEP`
     (64), then the next multiple of 64 up to `BUCKET_LIMIT` (1024), then `n` itself; rounded
-    up to a multiple of `multiple` (the device count).
+    up to a multiple of `multiple` (the device count); 0 for an empty batch.
 
     A compiled solve is specialised to its number of lanes; padding to a few sizes (with copies
     of a real lane, discarded afterwards) lets one compiled program serve every batch of 3 or
@@ -99,7 +99,9 @@ def lane_bucket(n: int, multiple: int = 1) -> int:
     it, so the padding costs only per-lane arithmetic: at most twice the lanes of a batch of up
     to 64 (where a step costs little more for more lanes), fewer than 64 lanes more above.
     """
-    n = max(int(n), 1)
+    n = int(n)
+    if n <= 0:
+        return 0
     if n <= BUCKET_STEP:
         lanes = 1 << (n - 1).bit_length()
     elif n <= BUCKET_LIMIT:

@@ -315,7 +315,8 @@ def _to_lanes(lanes: int, params: Params, v0: Array) -> tuple[Params, Array]:
     leaves = list(params) + [v0]
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
     flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-    flat = [jnp.pad(x, (0, lanes - x.shape[0]), mode="edge") for x in flat]
+    if lanes > math.prod(shape):
+        flat = [jnp.pad(x, (0, lanes - x.shape[0]), mode="edge") for x in flat]
     return Params(*flat[:-1]), flat[-1]
 
 

@@ -240,6 +240,12 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
         1, 2, 4, 64, 64, 64, 128, 640, 1024, 1025
     ]  # fmt: skip
     assert lane_bucket(5, multiple=4) == 8 and lane_bucket(65, multiple=3) == 129
+    assert lane_bucket(0) == 0
+    # An empty batch stays empty (nothing to copy into padding lanes).
+    from jaxdem._impact import _to_lanes
+
+    empty, v_empty = _to_lanes(0, jaxdem.limestone(), jnp.zeros((0,)))
+    assert v_empty.shape == (0,) and all(x.shape == (0,) for x in empty)
     assert len(v0) == 40
     p = jaxdem.limestone(adhesion_force=0.0, alpha_d=jnp.asarray(alpha[:33]))
     compiled = _impact_lanes._cache_size()
