@@ -96,8 +96,9 @@ def lane_bucket(n: int, multiple: int = 1) -> int:
     of a real lane, discarded afterwards) lets one compiled program serve every batch of 3 or
     4 impacts, of 5 to 8, ..., of 577 to 640, in a session and in the persistent compilation
     cache. A batch runs in lockstep until its slowest lane ends, and a copy of a lane ends with
-    it, so the padding costs only per-lane arithmetic: at most twice the lanes of a batch of up
-    to 64 (where a step costs little more for more lanes), fewer than 64 lanes more above.
+    it (but for a few iterations waiting behind the real lanes for the landing buffer), so the
+    padding costs mainly per-lane arithmetic: at most twice the lanes of a batch of up to 64
+    (where a step costs little more for more lanes), fewer than 64 lanes more above.
     """
     n = int(n)
     if n <= 0:

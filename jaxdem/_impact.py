@@ -329,11 +329,15 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> dict[str, Array]:
 
 def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
     """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
-    `lane_bucket` (so that batches of similar sizes share one compiled program; not for
-    trajectories, whose lanes run one after another)."""
-    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in list(params) + [v0]))
+    `lane_bucket`, so that batches of similar sizes share one compiled program. Not padded:
+    trajectories (their lanes run one after another), and a call traced inside the caller's
+    `jit` or `vmap` (compiled as part of the caller's program, for its shapes: padding would
+    share nothing; the sweeps' and v_cs kernels get blocks already padded by `run_blocks`)."""
+    leaves = list(params) + [v0]
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
     n = math.prod(shape)
-    lanes = n if config.trajectory else lane_bucket(n)
+    traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
+    lanes = n if config.trajectory or traced else lane_bucket(n)
     params, v0 = _to_lanes(lanes, params, v0)
     return _from_lanes(shape, _impact_lanes(config, params, v0))
 
