@@ -79,10 +79,14 @@ from ._vcs import VcsStatus as VcsStatus
 from ._vcs import critical_sticking_velocity as critical_sticking_velocity
 from ._vcs import sticking_velocity_estimate as sticking_velocity_estimate
 from ._version import __version__ as __version__
+from ._xla import enable_loop_kernels as enable_loop_kernels
 
 # Compile once per machine: JAX's persistent compilation cache in the user's cache folder
 # (`JAXDEM_COMPILATION_CACHE=off` switches it off; a cache folder JAX already has is kept).
 enable_compilation_cache()
+# One function per Gear loop on the CPU: XLA's small-loop kernels, set in XLA_FLAGS before
+# JAX starts its backend (`JAXDEM_XLA_LOOPS=off` switches it off; XLA_FLAGS of yours win).
+enable_loop_kernels()
 
 __all__ = [name for name in dir() if not name.startswith("_")] + ["integrate", "paper"]
 

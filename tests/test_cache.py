@@ -1,10 +1,13 @@
-"""Compile once per machine: jaxdem turns on JAX's persistent compilation cache on import."""
+"""What jaxdem sets up on import: JAX's persistent compilation cache (compile once per machine)
+and XLA:CPU's small-loop kernels (one function per Gear loop)."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
+
+import pytest
 
 _SHOW = "import jax, jaxdem; print(jax.config.jax_compilation_cache_dir)"
 
@@ -32,3 +35,72 @@ def test_cache_folder_default_override_and_off_switch(tmp_path):
     # A folder JAX already has (the user's) is kept.
     theirs = tmp_path / "theirs"
     assert _folder(tmp_path, JAX_COMPILATION_CACHE_DIR=str(theirs)) == str(theirs)
+
+
+# A while loop whose body moves 8 kB per iteration: above XLA's default small-loop threshold
+# (1 KiB), below jaxdem's. XLA marks a loop it compiles as one function `xla_cpu_small_call`.
+_LOOP = """
+import os, jax, jax.numpy as jnp, jaxdem
+def loop(x, n):
+    body = lambda c: (c[0] + 1, jnp.sin(c[1]) + 0.5 * c[1])
+    return jax.lax.while_loop(lambda c: c[0] < n, body, (0, x))[1]
+text = jax.jit(loop).lower(jnp.ones(1000), 10).compile().as_text()
+print(os.environ.get("XLA_FLAGS", "") + "|" + str("xla_cpu_small_call" in text))
+"""
+
+
+def _loop_kernels(**env) -> str:
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("XLA_FLAGS", "JAXDEM"))}
+    proc = subprocess.run(
+        [sys.executable, "-c", _LOOP],
+        env={**clean, "JAXDEM_COMPILATION_CACHE": "off", **env},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.strip().rsplit("\n", 1)[-1]
+
+
+def test_small_loop_kernels_on_import_and_off_switch():
+    from jaxdem._xla import LOOP_THRESHOLD, OPTION, loop_threshold
+
+    # This test process imported jaxdem before its first computation, as a user's script does.
+    assert loop_threshold() == LOOP_THRESHOLD
+    assert _loop_kernels() == f"--xla_backend_extra_options={OPTION}={LOOP_THRESHOLD}|True"
+    # Off: XLA's default, which compiles this loop kernel by kernel.
+    assert _loop_kernels(JAXDEM_XLA_LOOPS="off") == "|False"
+
+
+def test_small_loop_kernel_settings(monkeypatch):
+    """`enable_loop_kernels` as the import runs it, on the environment it finds."""
+    from jax._src import xla_bridge
+
+    from jaxdem._xla import LOOP_THRESHOLD, OPTION, enable_loop_kernels
+
+    ours = f"--xla_backend_extra_options={OPTION}={LOOP_THRESHOLD}"
+
+    def flags_after(backend_started=False, **env):
+        for key in ("XLA_FLAGS", "JAXDEM_XLA_LOOPS"):
+            monkeypatch.delenv(key, raising=False)
+        for key, value in env.items():
+            monkeypatch.setenv(key, value)
+        monkeypatch.setattr(xla_bridge, "backends_are_initialized", lambda: backend_started)
+        enable_loop_kernels()
+        return os.environ.get("XLA_FLAGS", "")
+
+    assert flags_after() == ours
+    # Added to flags of the user's; a number of bytes replaces the default threshold.
+    mine = "--xla_force_host_platform_device_count=2"
+    assert flags_after(XLA_FLAGS=mine) == f"{mine} {ours}"
+    assert flags_after(JAXDEM_XLA_LOOPS="4096") == f"--xla_backend_extra_options={OPTION}=4096"
+    assert flags_after(JAXDEM_XLA_LOOPS="off") == ""
+    # Backend options of the user's are left as they are.
+    theirs = f"--xla_backend_extra_options={OPTION}=0"
+    assert flags_after(XLA_FLAGS=theirs) == theirs
+    # Too late (JAX's backend already started): nothing set, and a warning that says so.
+    with pytest.warns(RuntimeWarning, match="JAXDEM_XLA_LOOPS=off silences"):
+        assert flags_after(backend_started=True) == ""
+    for bad in ("fast", "-1"):
+        with pytest.raises(ValueError, match="JAXDEM_XLA_LOOPS"):
+            flags_after(JAXDEM_XLA_LOOPS=bad)
