@@ -321,13 +321,14 @@ def _to_lanes(lanes: int, params: Params, v0: Array) -> tuple[Params, Array]:
 
 
 @functools.partial(jax.jit, static_argnums=(0,))
-def _from_lanes(shape: tuple, out: dict[str, Array]) -> dict[str, Array]:
-    """The real lanes of `out`, in the inputs' broadcast `shape`."""
+def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
+    """The `Outcome` of the real lanes of `out`, in the inputs' broadcast `shape` (in one
+    compiled call: built op by op, an `Outcome` cost more than a small solve)."""
     n = math.prod(shape)
-    return {k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()}
+    return outcome_from_arrays({k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()})
 
 
-def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
+def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
     `lane_bucket`, so that batches of similar sizes share one compiled program. Not padded:
     trajectories (their lanes run one after another), and a call traced inside the caller's
@@ -342,8 +343,24 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> dict[str
     return _from_lanes(shape, _impact_lanes(config, params, v0))
 
 
+def _dtype_of(x: Any):
+    dtype = getattr(x, "dtype", None)
+    return np.asarray(x).dtype if dtype is None else dtype
+
+
 def _common_dtype(params: Params, v0: Any):
-    return jnp.result_type(*(jnp.asarray(x).dtype for x in list(params) + [v0]), jnp.float32)
+    """The floating dtype of a solve: the inputs' floating dtypes together, at least float32
+    (integers count as no wider), float64 only where JAX's x64 mode is on."""
+    floats = [d for d in map(_dtype_of, list(params) + [v0]) if np.issubdtype(d, np.floating)]
+    return jax.dtypes.canonicalize_dtype(np.result_type(np.float32, *floats))
+
+
+def _as_dtype(x: Any, dtype) -> Any:
+    """`x` in `dtype`: a JAX array (or a traced value) converted by JAX, anything else on the
+    host (a numpy array; the compiled call takes it over with no dispatch of its own)."""
+    if isinstance(x, jax.Array):
+        return x if x.dtype == dtype else x.astype(dtype)
+    return np.asarray(x, dtype)
 
 
 def impact(
@@ -408,9 +425,8 @@ def impact(
     )
     config.model.check_params(params)
     dtype = _common_dtype(params, v0)
-    params = Params(*(jnp.asarray(x, dtype) for x in params))
-    out = _impact_batched(config, params, jnp.asarray(v0, dtype))
-    return outcome_from_arrays(out)
+    params = Params(*(_as_dtype(x, dtype) for x in params))
+    return _impact_batched(config, params, _as_dtype(v0, dtype))
 
 
 #: `impact`'s own keywords besides the model and its options.

@@ -314,6 +314,8 @@ def _check_value(name: str, x: Any, test: Any, allowed: str) -> None:
     v = _concrete(x)
     if v is None:
         return
+    if v.ndim == 0 and math.isfinite(v) and test(float(v)):
+        return  # (a scalar in range: the common case, without numpy's per-call cost)
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{name} must be a finite number ({allowed}), got {_show(v)}")
     ok = np.asarray(test(v))
