@@ -84,8 +84,9 @@ from ._xla import enable_loop_kernels as enable_loop_kernels
 # Compile once per machine: JAX's persistent compilation cache in the user's cache folder
 # (`JAXDEM_COMPILATION_CACHE=off` switches it off; a cache folder JAX already has is kept).
 enable_compilation_cache()
-# One function per Gear loop on the CPU: XLA's small-loop kernels, set in XLA_FLAGS before
-# JAX starts its backend (`JAXDEM_XLA_LOOPS=off` switches it off; XLA_FLAGS of yours win).
+# One function per small loop on the CPU (the Gear loop of one impact, the landing's loops):
+# XLA's small-loop kernels, set in XLA_FLAGS before JAX starts its backend
+# (`JAXDEM_XLA_LOOPS=off` switches it off; backend options of yours in XLA_FLAGS win).
 enable_loop_kernels()
 
 __all__ = [name for name in dir() if not name.startswith("_")] + ["integrate", "paper"]
