@@ -27,7 +27,8 @@ from __future__ import annotations
 import os
 import warnings
 
-_OFF = {"0", "off", "false", "no"}
+from ._cache import _OFF  # the off switch's spellings, as JAXDEM_COMPILATION_CACHE's
+
 OPTION = "xla_cpu_small_while_loop_byte_threshold"
 
 #: Loops whose body moves fewer bytes per iteration than this (XLA's estimate) run as one

@@ -12,17 +12,23 @@ import pytest
 _SHOW = "import jax, jaxdem; print(jax.config.jax_compilation_cache_dir)"
 
 
-def _folder(tmp_path, **env) -> str:
-    clean = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "JAXDEM"))}
+def _child(code: str, unset: tuple[str, ...], **env) -> str:
+    """The last line a fresh Python process prints running `code`, with the variables starting
+    with `unset` removed from its environment and `env` added."""
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(unset)}
     proc = subprocess.run(
-        [sys.executable, "-c", _SHOW],
-        env={**clean, "HOME": str(tmp_path), **env},
+        [sys.executable, "-c", code],
+        env={**clean, **env},
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    return proc.stdout.strip()
+    return proc.stdout.strip().rsplit("\n", 1)[-1]
+
+
+def _folder(tmp_path, **env) -> str:
+    return _child(_SHOW, ("JAX_COMPILATION", "JAXDEM"), HOME=str(tmp_path), **env)
 
 
 def test_cache_folder_default_override_and_off_switch(tmp_path):
@@ -50,16 +56,7 @@ print(os.environ.get("XLA_FLAGS", "") + "|" + str("xla_cpu_small_call" in text))
 
 
 def _loop_kernels(**env) -> str:
-    clean = {k: v for k, v in os.environ.items() if not k.startswith(("XLA_FLAGS", "JAXDEM"))}
-    proc = subprocess.run(
-        [sys.executable, "-c", _LOOP],
-        env={**clean, "JAXDEM_COMPILATION_CACHE": "off", **env},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr
-    return proc.stdout.strip().rsplit("\n", 1)[-1]
+    return _child(_LOOP, ("XLA_FLAGS", "JAXDEM"), JAXDEM_COMPILATION_CACHE="off", **env)
 
 
 def test_small_loop_kernels_on_import_and_off_switch():
