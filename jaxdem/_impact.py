@@ -357,9 +357,13 @@ def _common_dtype(params: Params, v0: Any):
 
 def _as_dtype(x: Any, dtype) -> Any:
     """`x` in `dtype`: a JAX array (or a traced value) converted by JAX, anything else on the
-    host (a numpy array; the compiled call takes it over with no dispatch of its own)."""
+    host (a numpy array; the compiled call takes it over with no dispatch of its own).
+
+    A weakly typed JAX array (`jnp.asarray(0.1)`) is converted too: the compiled solve is keyed
+    on weak types, so passing it through would compile one program per mix of weak and strong
+    inputs."""
     if isinstance(x, jax.Array):
-        return x if x.dtype == dtype else x.astype(dtype)
+        return x if x.dtype == dtype and not x.aval.weak_type else x.astype(dtype)
     return np.asarray(x, dtype)
 
 

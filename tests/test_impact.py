@@ -251,6 +251,11 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
     compiled = _impact_lanes._cache_size()
     part = jaxdem.impact(p, jnp.asarray(v0[:33]), "elastic")
     assert _impact_lanes._cache_size() == compiled  # no new program
+    # Nor does a weakly typed input (`jnp.asarray(0.0)`, a Python scalar made an array).
+    weak = p._replace(adhesion_force=jnp.asarray(0.0))
+    assert weak.adhesion_force.aval.weak_type
+    jaxdem.impact(weak, jnp.asarray(v0[:33]), "elastic")
+    assert _impact_lanes._cache_size() == compiled
     for name in ("restitution", "n_steps", "energy_damping", "contact_time", "max_overlap"):
         np.testing.assert_array_equal(getattr(part, name), getattr(out, name)[:33], err_msg=name)
 
