@@ -163,14 +163,14 @@ def _add_calibrate(sub) -> None:
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
-    from ._calibrate import calibrate_damping
+    from ._calibrate import CALIBRATION_STEPS, calibrate_damping
     from ._params import check_velocity
 
     params = params_from_args(args)
     check_velocity(args.v0)
     if not 0 < args.target_restitution < 1:
         raise UserError(f"--target-restitution must be in (0, 1), got {args.target_restitution:g}")
-    options = model_options(args)
+    options = model_options(args, CALIBRATION_STEPS)
     model = contact_model(args)
     fit = calibrate_damping(
         args.target_restitution,

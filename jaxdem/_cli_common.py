@@ -99,8 +99,10 @@ def range_spec(unit: str):
     return parse
 
 
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """The material, parameter and model flags shared by the subcommands (SI units)."""
+def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = True) -> None:
+    """The material, parameter and model flags shared by the subcommands (SI units); without
+    `model_flags`, no `--model` and no model options (a command that takes every law with its
+    defaults, `compare`, then refuses them instead of ignoring them)."""
     parser.add_argument(
         "--material",
         default="limestone",
@@ -116,6 +118,19 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
             metavar="X",
             help=f"{_FLAGS[name]} ({UNITS[name]})",
         )
+    if model_flags:
+        _add_model_flags(parser)
+    parser.add_argument(
+        "--steps-per-contact",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Gear steps per Hertz contact time (default: the library's for the command: 400 "
+        "for impact and sweep, 200 for compare, 100 for calibrate and fit, 50 for vcs)",
+    )
+
+
+def _add_model_flags(parser: argparse.ArgumentParser) -> None:
     from ._model import model_names
 
     parser.add_argument(
@@ -149,13 +164,6 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="DMT: the van der Waals attraction outside contact (z0 = --separation)",
     )
-    parser.add_argument(
-        "--steps-per-contact",
-        type=int,
-        default=None,
-        metavar="N",
-        help="Gear steps per Hertz contact time",
-    )
 
 
 def params_from_args(args: argparse.Namespace):
@@ -186,15 +194,16 @@ def contact_model(args: argparse.Namespace):
         raise UserError(f"{err} ({' '.join(flags)} given)" if flags else str(err)) from None
 
 
-def model_options(args: argparse.Namespace) -> dict[str, Any]:
+def model_options(args: argparse.Namespace, default_steps: int | None = None) -> dict[str, Any]:
     """The keyword arguments of `impact` that the model flags set: the model's name, its
-    options with their values (e.g. Tomas' `yield_law`, `damping_overlap`) and the steps."""
+    options with their values (e.g. Tomas' `yield_law`, `damping_overlap`) and the steps
+    (`--steps-per-contact`, else `default_steps`: the default of the library function the
+    command calls, `jaxdem.DEFAULT_STEPS_PER_CONTACT` unless given)."""
     from ._impact import DEFAULT_STEPS_PER_CONTACT
 
     model = contact_model(args)
-    steps = (
-        args.steps_per_contact if args.steps_per_contact is not None else DEFAULT_STEPS_PER_CONTACT
-    )
+    default = DEFAULT_STEPS_PER_CONTACT if default_steps is None else default_steps
+    steps = args.steps_per_contact if args.steps_per_contact is not None else default
     return dict(model=model.name, **model.options(), steps_per_contact=steps)
 
 

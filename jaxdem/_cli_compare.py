@@ -25,7 +25,7 @@ def add_compare(sub) -> None:
             "sticking velocity in it, and the force-displacement loop of each law."
         ),
     )
-    add_model_arguments(p)
+    add_model_arguments(p, model_flags=False)  # every law with its defaults: no --model
     p.add_argument(
         "--v0-range",
         required=True,
@@ -61,7 +61,8 @@ def _run_compare(args: argparse.Namespace) -> int:
     if unknown:
         raise UserError(f"--models: unknown law(s) {unknown}; choose from {model_names()}")
     check_plot(args.plot)
-    cmp = compare_laws(params, v0, models, v_loop=args.v_loop)
+    steps = {} if args.steps_per_contact is None else {"steps_per_contact": args.steps_per_contact}
+    cmp = compare_laws(params, v0, models, v_loop=args.v_loop, **steps)
     rows = comparison_table(cmp)
     if args.plot is not None:
         from ._plotting import plot_comparison, save_figure

@@ -94,7 +94,7 @@ def read_curve(path: str) -> tuple[list[float], list[float], list[float] | None]
 def _run_fit(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ._calibrate import FITTABLE, fit_restitution_curve
+    from ._calibrate import CALIBRATION_STEPS, FITTABLE, fit_restitution_curve
     from ._cli_common import (
         UserError,
         check_plot,
@@ -118,7 +118,7 @@ def _run_fit(args: argparse.Namespace) -> int:
     check_plot(args.plot)
     params = params_from_args(args)
     model = contact_model(args)
-    steps = model_options(args)["steps_per_contact"]
+    steps = model_options(args, CALIBRATION_STEPS)["steps_per_contact"]
     order = np.argsort(v0)
     v = np.asarray(v0)[order]
     data = np.asarray(e)[order]
@@ -135,6 +135,7 @@ def _run_fit(args: argparse.Namespace) -> int:
         print_json(
             {
                 "model": model.name,
+                "steps_per_contact": steps,
                 "parameters": {
                     n: {"value": json_number(x), "std": json_number(s)}
                     for n, x, s in zip(fit.names, fit.values, fit.std, strict=True)

@@ -294,9 +294,7 @@ def _run_vcs(args: argparse.Namespace) -> int:
     cols = grid(**axes) if axes else {}
     base = params_from_args(args)
     params = base._replace(**cols)
-    options = model_options(args)
-    if args.steps_per_contact is None:
-        options["steps_per_contact"] = VCS_STEPS_PER_CONTACT
+    options = model_options(args, VCS_STEPS_PER_CONTACT)
     res = critical_sticking_velocity(
         params,
         rtol=args.rtol,

@@ -28,10 +28,21 @@ GROUPED_MODULES = {
 }
 
 
+#: Tests elsewhere that compile the same programs as one of those modules (the same curve fit,
+#: the same batch of impacts): they run on its worker, after it (a group runs in collection
+#: order, modules alphabetically), and find its compiled programs in memory, or in the disk
+#: cache for a notebook's kernel.
+SHARED_PROGRAMS = {
+    "test_fit_recovers_known_parameters": "test_calibrate",
+    "test_notebook_runs[calibration.ipynb]": "test_calibrate",
+}
+
+
 def pytest_collection_modifyitems(config, items):
     import pytest
 
     for item in items:
         module = item.module.__name__.rsplit(".", 1)[-1]
-        if module in GROUPED_MODULES:
-            item.add_marker(pytest.mark.xdist_group(module))
+        group = module if module in GROUPED_MODULES else SHARED_PROGRAMS.get(item.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

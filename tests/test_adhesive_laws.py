@@ -357,6 +357,13 @@ def test_compare_cli(af, tmp_path, capsys):
     assert png.stat().st_size > 10_000
     assert main([*argv[:-2], "--models", "jkr,nope"]) == 2
     assert "unknown law" in capsys.readouterr().err
+    # The step count reaches the laws (a bad one is refused, naming it), and a model flag,
+    # which `compare` has no use for (every law runs with its defaults), is refused.
+    assert main([*argv, "--steps-per-contact", "5"]) == 2
+    assert "steps_per_contact must be an integer >= 10" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--yield-law", "printed"])
+    assert exit_.value.code == 2 and "--yield-law" in capsys.readouterr().err
 
 
 def test_surface_energy_from_a_sticking_velocity(af):

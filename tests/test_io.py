@@ -157,10 +157,13 @@ def test_units_on_the_command_line(capsys):
 
 @pytest.fixture(scope="module")
 def curve(tmp_path_factory):
-    """Synthetic data: the elastic model at alpha_d = 0.3, F_h0 = -2.64 nN, with 1 % noise."""
-    truth = {"alpha_d": 0.3, "adhesion_force": -2.64e-9}
-    v0 = np.geomspace(0.05, 3.0, 9)
-    e = np.asarray(jaxdem.impact(jaxdem.limestone(**truth), v0, "elastic").restitution)
+    """Synthetic data: the elastic-plastic limestone at alpha_d = 0.3 (F_h0 = -2.64 nN, p_f =
+    300 MPa) on the velocities of tests/test_calibrate.py's curve, with 1 % noise: the fit is
+    the same compiled program as the library's fits there (this test runs on their worker,
+    tests/conftest.py)."""
+    truth = {"alpha_d": 0.3, "adhesion_force": -2.64e-9, "yield_strength": 300e6}
+    v0 = np.geomspace(0.06, 5.0, 10)
+    e = np.asarray(jaxdem.impact(jaxdem.limestone(**truth), v0, "elastic-plastic").restitution)
     sigma = 0.01 * e
     data = e + sigma * np.random.default_rng(7).standard_normal(e.size)
     path = tmp_path_factory.mktemp("fit") / "curve.csv"
@@ -169,21 +172,26 @@ def curve(tmp_path_factory):
     return path, truth
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # e.g. numpy's on the band's draws
 def test_fit_recovers_known_parameters(curve, tmp_path, capsys):
+    from jaxdem._calibrate import CALIBRATION_STEPS
+
     path, truth = curve
     png = tmp_path / "fit.png"
-    argv = ["fit", str(path), "--fit", "alpha_d,adhesion_force", "--model", "elastic"]
-    argv += ["--alpha-d", "0.2", "--adhesion-force", "-2e-9", "--json", "--plot", str(png)]
-    assert main(argv) == 0
+    argv = ["fit", str(path), "--fit", "alpha_d,adhesion_force,yield_strength"]
+    argv += ["--alpha-d", "0.2", "--adhesion-force", "-2e-9", "--yield-strength", "400e6"]
+    assert main([*argv, "--json", "--plot", str(png)]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["converged"]
+    # The command fits at the library's step count for fits, not at the impact default.
+    assert result["steps_per_contact"] == CALIBRATION_STEPS
     for name, value in truth.items():
         fitted = result["parameters"][name]
         assert abs(fitted["value"] - value) < 3 * fitted["std"], (name, fitted, value)
         assert fitted["std"] < 0.2 * abs(value)
     corr = np.asarray(result["correlation"])
     np.testing.assert_allclose(np.diag(corr), 1.0, rtol=1e-12)
-    assert abs(corr[0, 1]) < 1
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 1)
     # The residuals are the noise: their normalised scatter is about one.
     chi = np.asarray(result["residuals"]) / (0.01 * np.asarray(result["e"]))
     assert 0.3 < np.sqrt(np.mean(chi**2)) < 2.0
