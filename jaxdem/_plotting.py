@@ -145,7 +145,11 @@ def plot_fit(fit: Any, v0: Any, e: Any, sigma: Any = None, model: Any = "elastic
     v0, e = np.asarray(v0, float), np.asarray(e, float)
     grid = np.geomspace(v0.min(), v0.max(), 48)
     rng = np.random.default_rng(seed)
-    draws = rng.multivariate_normal(fit.values, fit.covariance, size=samples)
+    # Drawn in units of each field's standard error (the correlation matrix: the covariance of
+    # values as different as alpha_d and p_f is too ill-scaled for numpy's PSD check).
+    std = np.sqrt(np.diag(fit.covariance))
+    z = rng.multivariate_normal(np.zeros(std.size), fit.correlation, size=samples)
+    draws = fit.values + z * std
     # Draws outside a field's sign (e.g. alpha_d < 0) are reflected to keep every set valid.
     draws = np.where(np.sign(draws) == np.sign(fit.values), draws, -draws)
     draws = np.vstack([fit.values, draws])  # row 0: the fit itself (one batch, one compile)
