@@ -176,16 +176,23 @@ def _with_forward_jacobian(fun):
     forward mode (`jacfwd`, one tangent per fitted parameter), so that optax's line search can
     `value_and_grad` through the Gear while-loop (which has no reverse mode of its own)."""
 
+    # Jitted once here, so that the several places where optax evaluates the loss and its
+    # gradient (the iteration and its line search) share one trace of each (JAX caches a
+    # jitted function's trace; a plain function is traced, vmapped and differentiated again at
+    # every call site: it halved the fit's trace time).
+    value = jax.jit(fun)
+    jacobian = jax.jit(jax.jacfwd(fun))
+
     @jax.custom_vjp
     def residual(u, data):
-        return fun(u, data)
+        return value(u, data)
 
     def fwd(u, data):
-        return fun(u, data), (u, data)
+        return value(u, data), (u, data)
 
     def bwd(res, g):
         u, data = res
-        jac = jax.jacfwd(fun)(u, data)
+        jac = jacobian(u, data)
         return jnp.tensordot(g, jac, axes=g.ndim), jax.tree.map(jnp.zeros_like, data)
 
     residual.defvjp(fwd, bwd)
@@ -441,11 +448,13 @@ class CurveFit(NamedTuple):
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 6))
 def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
-    scale = jnp.stack([jnp.abs(getattr(params, n)) for n in names])
-    sign = jnp.stack([jnp.sign(getattr(params, n)) for n in names])
-    is_alpha = jnp.asarray([n == "alpha_d" for n in names])
+    is_alpha = np.asarray([n == "alpha_d" for n in names])
 
     def build(u, p):
+        # Log form around the starting values p (the residual closes over no traced value, so
+        # that its jitted trace is shared by every call site, `_with_forward_jacobian`).
+        scale = jnp.stack([jnp.abs(getattr(p, n)) for n in names])
+        sign = jnp.stack([jnp.sign(getattr(p, n)) for n in names])
         values = jnp.where(is_alpha, _alpha_from(u), sign * scale * jnp.exp(u))
         return p._replace(**{n: values[i] for i, n in enumerate(names)})
 
