@@ -177,9 +177,10 @@ def _with_forward_jacobian(fun):
     `value_and_grad` through the Gear while-loop (which has no reverse mode of its own)."""
 
     # Jitted once here, so that the several places where optax evaluates the loss and its
-    # gradient (the iteration and its line search) share one trace of each (JAX caches a
-    # jitted function's trace; a plain function is traced, vmapped and differentiated again at
-    # every call site: it halved the fit's trace time).
+    # gradient (the iteration and its line search) share one trace of each: JAX caches a
+    # jitted function's trace, if `fun` closes over no traced value; a plain function is
+    # traced and differentiated again at every call site (the curve fit's trace: 18-20 s
+    # before, 15-16 s after).
     value = jax.jit(fun)
     jacobian = jax.jit(jax.jacfwd(fun))
 

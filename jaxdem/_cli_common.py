@@ -118,6 +118,11 @@ def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = Tru
             metavar="X",
             help=f"{_FLAGS[name]} ({UNITS[name]})",
         )
+    from ._calibrate import CALIBRATION_STEPS
+    from ._compare import COMPARE_STEPS_PER_CONTACT
+    from ._impact import DEFAULT_STEPS_PER_CONTACT
+    from ._vcs import VCS_STEPS_PER_CONTACT
+
     if model_flags:
         _add_model_flags(parser)
     parser.add_argument(
@@ -125,8 +130,9 @@ def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = Tru
         type=int,
         default=None,
         metavar="N",
-        help="Gear steps per Hertz contact time (default: the library's for the command: 400 "
-        "for impact and sweep, 200 for compare, 100 for calibrate and fit, 50 for vcs)",
+        help="Gear steps per Hertz contact time (default: the library's for the command: "
+        f"{DEFAULT_STEPS_PER_CONTACT} for impact and sweep, {COMPARE_STEPS_PER_CONTACT} for "
+        f"compare, {CALIBRATION_STEPS} for calibrate and fit, {VCS_STEPS_PER_CONTACT} for vcs)",
     )
 
 

@@ -20,6 +20,8 @@ from ._vcs import VCS_STATUS_NAMES, critical_sticking_velocity
 
 #: The laws compared by default, in the order of the table.
 LAWS = ("elastic", "elastic-plastic", "jkr", "dmt", "thornton-ning")
+#: Gear steps per contact time of a comparison (`compare_laws`).
+COMPARE_STEPS_PER_CONTACT = 200
 
 
 class LawResult(NamedTuple):
@@ -53,7 +55,7 @@ def compare_laws(
     *,
     v_loop: float | None = None,
     rtol: float = 1e-3,
-    steps_per_contact: int = 200,
+    steps_per_contact: int = COMPARE_STEPS_PER_CONTACT,
 ) -> LawComparison:
     """Every law of `models` on the scalar parameter set `params` (SI) at the velocities `v0`
     (m/s, increasing): restitution, the critical sticking velocity bisected to `rtol` in
