@@ -72,6 +72,7 @@ class DMTModel(ContactModel):
     cutoff: float = 10.0
 
     n_guards = 2
+    n_phases = APART + 1
     tabor_range = (0.0, 0.1)  # Johnson & Greenwood (1997)
 
     def __post_init__(self) -> None:

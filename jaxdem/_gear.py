@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 from typing import Any, NamedTuple, Protocol
 
 import jax
@@ -111,6 +112,10 @@ class HybridSystem(Protocol):
     # Optional attribute `stop_guard`: None, or a function of (phase, x, v, memory, args) that
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
     # ends the solve exactly there (`land_on_stop`).
+
+    # Optional attribute `n_phases`: None, or the number of phases, coded 0 .. n_phases - 1,
+    # where every method also accepts the phase as a Python int. A lane solved alone then
+    # evaluates its step and status in its own phase only (`lax.switch`, `gear_solve_batch`).
 
 
 @dataclasses.dataclass(frozen=True)
@@ -675,6 +680,38 @@ def _ordinary_end(system, k: _Carry, r_new, dt, args) -> _StepEnd:
     )
 
 
+def _one_lane(f):
+    """`vmap(f)` for a batch of one: `f` on the lane itself, unbatched (so that a `lax.switch`
+    in it runs one branch; under `vmap` it would run every branch and select)."""
+
+    def one(*operands):
+        out = f(*jax.tree.map(lambda a: a[0], operands))
+        return jax.tree.map(lambda a: jnp.expand_dims(a, 0), out)
+
+    return one
+
+
+def _by_phase(system, method):
+    """`method(phase, *operands)` as a `lax.switch` over the system's phases, each branch the
+    method at a constant phase: XLA folds away the other phases' formulas (the models select
+    among them with `jnp.select`/`where` on the phase), so an unbatched lane runs one phase's
+    arithmetic, not all. Without `n_phases` the method itself."""
+    n_phases = getattr(system, "n_phases", None)
+    if not n_phases:
+        return method
+
+    def switched(phase, *operands):
+        branches = [functools.partial(method, p) for p in range(n_phases)]
+        return lax.switch(phase, branches, *operands)
+
+    return switched
+
+
+def _where_lanes(mask: Array, a: Array, b: Array) -> Array:
+    """`where(mask, a, b)` with `mask` over the leading (lane) axis of `a` and `b`."""
+    return jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b)
+
+
 def gear_solve_batch(
     system: HybridSystem,
     x0: Array,
@@ -697,7 +734,9 @@ def gear_solve_batch(
     scattered back; a flagged lane that finds the buffer full keeps its state and takes the same
     step again next iteration, so results do not depend on the buffer's size. When no lane is
     flagged the landing is skipped altogether (`lax.cond`), which makes one lane alone cheap
-    too. `locate_events=False` and recording are not supported here (use `gear_solve` under
+    too. A lane alone runs unbatched, its step and its status a `lax.switch` on its phase (for
+    a system with `n_phases`): it evaluates its own phase's force and stuck criterion only,
+    where under `vmap` every phase's would be evaluated and selected. `locate_events=False` and recording are not supported here (use `gear_solve` under
     `vmap` or `lax.map`). Returns a `GearSolution` with a lane axis.
 
     **Work queue.** With `lanes` smaller than the number of inputs, only `lanes` solves run at a
@@ -717,7 +756,10 @@ def gear_solve_batch(
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_items,))
     c = jnp.asarray(options.corrector, dtype).reshape((6,))
-    lanes = jax.vmap
+    # A lane alone runs unbatched, its step and status in its own phase only (`_by_phase`).
+    alone = n_lanes == 1
+    lanes = _one_lane if alone else jax.vmap
+    in_phase = functools.partial(_by_phase, system) if alone else (lambda method: method)
 
     def init(x0_, v0_, phase0_, memory0_, args_):
         return _initial_carry(system, options, x0_, v0_, phase0_, memory0_, args_, ())
@@ -730,8 +772,10 @@ def gear_solve_batch(
     carry = lanes(init)(*take(inputs, first))
     lane_args = take(args, first)
 
-    def cheap(k: _Carry, args_):
+    @in_phase
+    def cheap_in(phase, k: _Carry, args_):
         """A lane's step up to the screen: step size, predict, evaluate, correct, guards."""
+        k = k._replace(phase=phase)
         x, v = k.r[0], k.r[1] / k.dt
         g = system.guards(k.phase, x, v, k.memory, args_)
         dt = graded_step(system, k, args_, options)
@@ -743,6 +787,11 @@ def gear_solve_batch(
         flag = needs_landing(system, k, r, dt, g, g_new, args_)
         return r, dt, r_new, g, g_new, flag
 
+    def cheap(k: _Carry, args_):
+        return cheap_in(k.phase, k, args_)
+
+    status_in = in_phase(lambda *a: system.status(*a).astype(jnp.int32))
+
     def landed(k: _Carry, r, dt, r_new, g, g_new, args_) -> _StepEnd:
         crossing = first_crossing(system, k, r, dt, g, g_new, args_)
         return land(system, k, r, r_new, dt, crossing, args_, options)
@@ -750,7 +799,7 @@ def gear_solve_batch(
     def finish(k: _Carry, end: _StepEnd, advance, args_) -> _Carry:
         q = k.q + end.dq
         x_out, v_out = end.r[0], end.r[1] / end.dt
-        status = system.status(end.phase, x_out, v_out, end.memory, args_).astype(jnp.int32)
+        status = status_in(end.phase, x_out, v_out, end.memory, args_)
         new = _Carry(
             end.t_phase, end.tau, end.r, end.dt, end.dt_base, end.phase, end.memory,
             status, k.n + 1, q, (),
@@ -765,20 +814,33 @@ def gear_solve_batch(
             k, r_new, dt, args
         )
 
-        def with_landing(ends):
+        if capacity < n_lanes:
+
+            def with_landing(ends):
+                idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
+                safe = jnp.minimum(idx, n_lanes - 1)
+                sub = lanes(landed)(
+                    take(k, safe), r[safe], dt[safe], r_new[safe], g[safe], g_new[safe],
+                    take(args, safe),
+                )  # fmt: skip
+                return jax.tree.map(
+                    lambda all_, part: all_.at[idx].set(part, mode="drop"), ends, sub
+                )
+
+            # Which flagged lanes are landed this iteration (the rest wait for the next one).
             idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
-            safe = jnp.minimum(idx, n_lanes - 1)
-            sub = lanes(landed)(
-                take(k, safe), r[safe], dt[safe], r_new[safe], g[safe], g_new[safe],
-                take(args, safe),
-            )  # fmt: skip
-            return jax.tree.map(lambda all_, part: all_.at[idx].set(part, mode="drop"), ends, sub)
+            served = jnp.zeros((n_lanes,), bool).at[idx].set(True, mode="drop")
+            advance = active & (~flag | served)
+        else:
+            # Room for every lane (one lane alone): land the flagged ones in place, no gather.
+
+            def with_landing(ends):
+                sub = lanes(landed)(k, r, dt, r_new, g, g_new, args)
+                return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), ends, sub)
+
+            advance = active
 
         ends = lax.cond(jnp.any(flag), with_landing, lambda e: e, ends)
-        # Which flagged lanes were landed this iteration (the rest wait for the next one).
-        idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
-        served = jnp.zeros((n_lanes,), bool).at[idx].set(True, mode="drop")
-        advance = active & (~flag | served)
         return lanes(finish)(k, ends, advance, args)
 
     def end_of(k_: _Carry, args_):

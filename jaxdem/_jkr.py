@@ -141,6 +141,7 @@ class JKRModel(ContactModel):
     detachment: str = "displacement"
 
     n_guards = 2
+    n_phases = APART + 1
     tabor_range = (5.0, float("inf"))  # Johnson & Greenwood (1997)
 
     def __post_init__(self) -> None:

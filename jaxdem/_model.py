@@ -77,6 +77,10 @@ class ContactModel(abc.ABC):
 
     #: Number of guard functions of every phase.
     n_guards: ClassVar[int] = 2
+    #: Number of phases, coded 0 .. n_phases - 1, if every method also takes the phase as a
+    #: Python int (the `jnp.select`/`where` on it then fold): an impact solved alone evaluates
+    #: its step in its own phase only (`lax.switch`). None: every phase is evaluated and selected.
+    n_phases: ClassVar[int | None] = None
     #: $h_{max}/R^{eff}$ beyond which an impact leaves the law's assumptions (`Outcome.valid`).
     strain_limit: ClassVar[float] = 0.1
     #: The range of Tabor's parameter (`jaxdem.tabor_parameter`) in which the law holds

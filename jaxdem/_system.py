@@ -75,6 +75,10 @@ class ImpactSystem:
     def n_guards(self) -> int:
         return self.model.n_guards
 
+    @property
+    def n_phases(self) -> int | None:
+        return self.model.n_phases
+
     def forces(self, phase, x, v, memory, args: ImpactArgs):
         return self.model.forces(phase, x, v, memory, args.law)
 

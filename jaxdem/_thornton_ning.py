@@ -123,6 +123,7 @@ class ThorntonNingModel(ContactModel):
     detachment: str = "displacement"
 
     n_guards = 2
+    n_phases = APART + 1
 
     def __post_init__(self) -> None:
         if self.detachment not in DETACHMENTS:

@@ -78,6 +78,7 @@ class TomasModel(ContactModel):
     damping_overlap: str = "elastic"
 
     n_guards = 2
+    n_phases = APART + 1
     strain_limit = SMALL_STRAIN_LIMIT
 
     def __post_init__(self) -> None:

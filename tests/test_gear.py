@@ -23,6 +23,7 @@ class SpringDashpot:
 
     n_guards: int = 1
     n_integrands: int = 1
+    n_phases: int = 3  # its methods take a Python int phase too (a lane alone: `lax.switch`)
 
     def acceleration(self, phase, x, v, memory, args):
         k, c, dt = args
@@ -180,12 +181,15 @@ def test_record_writes_one_entry():
     assert float(jnp.sum(jnp.abs(ts))) == 0.5  # nothing else written
 
 
-@pytest.mark.parametrize("landing_lanes, lanes", [(1, None), (3, None), (8, None), (1, 3)])
+@pytest.mark.parametrize(
+    "landing_lanes, lanes", [(1, None), (3, None), (8, None), (1, 3), (None, 1)]
+)
 def test_batched_solve_lands_the_same_steps_whatever_its_buffer(landing_lanes, lanes):
     """`gear_solve_batch` (cheap screen for every lane, landing for the flagged ones, a flagged
     lane that finds the buffer full retries next iteration) gives, lane for lane, what
     `gear_solve` under `vmap` gives: the same steps, the same crossing, the exact e; also as a
-    work queue of 3 lanes through the 8 inputs (a lane that ends takes the next input)."""
+    work queue of 3 lanes through the 8 inputs (a lane that ends takes the next input), and of
+    one lane: a lane alone runs unbatched, its step and status a `lax.switch` on its phase."""
     from jaxdem._gear import gear_solve_batch
 
     n = 8
