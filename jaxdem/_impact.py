@@ -328,15 +328,30 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
     return outcome_from_arrays({k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()})
 
 
+@functools.partial(jax.jit, static_argnums=(0,))
+def _impact_one(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
+    """One impact of 0-d inputs, the one-lane solve and its `Outcome` in one compiled call
+    (padded, solved and unpacked in three, a small impact cost more in dispatch than solve)."""
+    lane = functools.partial(jnp.reshape, shape=(1,))
+    out = _impact_lanes(config, Params(*map(lane, params)), lane(v0))
+    return outcome_from_arrays({k: o[0] for k, o in out.items()})
+
+
 def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
     `lane_bucket`, so that batches of similar sizes share one compiled program. Not padded:
     trajectories (their lanes run one after another), and a call traced inside the caller's
     `jit` or `vmap` (compiled as part of the caller's program, for its shapes: padding would
-    share nothing; the sweeps' and v_cs kernels get blocks already padded by `run_blocks`)."""
+    share nothing; the sweeps' and v_cs kernels get blocks already padded by `run_blocks`).
+    A single impact runs in `_impact_one`."""
     leaves = list(params) + [v0]
-    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
+    shape = np.broadcast_shapes(*(np.shape(x) for x in leaves))
     n = math.prod(shape)
+    if n == 1:
+        if shape == ():
+            return _impact_one(config, params, v0)
+        one = _impact_one(config, Params(*(jnp.reshape(x, ()) for x in params)), v0.reshape(()))
+        return jax.tree.map(lambda o: jnp.reshape(o, shape + o.shape), one)
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
     lanes = n if config.trajectory or traced else lane_bucket(n)
     params, v0 = _to_lanes(lanes, params, v0)

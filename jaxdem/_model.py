@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 import inspect
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
@@ -223,13 +224,18 @@ def model_names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
+@functools.cache
+def _parameters(factory: Callable[..., ContactModel]):
+    return inspect.signature(factory).parameters
+
+
 def make_model(name: str, **options: Any) -> ContactModel:
     """The registered model `name` with `options` (options set to None take the default)."""
     if name not in _REGISTRY:
         raise ValueError(f"model must be one of {model_names()}, got {name!r}")
     factory = _REGISTRY[name]
     given = {k: v for k, v in options.items() if v is not None}
-    accepted = inspect.signature(factory).parameters
+    accepted = _parameters(factory)
     if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
         unknown = sorted(set(given) - set(accepted))
         if unknown:

@@ -218,6 +218,12 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
     np.testing.assert_allclose(via_vmap, batched, rtol=1e-12)
     via_jit = jax.jit(f)(jnp.asarray(alpha[3]), jnp.asarray(v0[3]))
     assert float(via_jit) == pytest.approx(batched[3], rel=1e-12)
+    # One impact called directly (one compiled call: `_impact_one`), scalar or of shape (1,).
+    one = jaxdem.impact(p._replace(alpha_d=alpha[3]), v0[3], "elastic")
+    one_1 = jaxdem.impact(p._replace(alpha_d=alpha[3:4]), v0[3:4], "elastic")
+    assert one.restitution.shape == () and one_1.restitution.shape == (1,)
+    assert float(one.restitution) == pytest.approx(batched[3], rel=1e-12)
+    assert float(one_1.restitution[0]) == float(one.restitution)
     # vmap over a whole parameter pytree (here the radius and the density).
     params = jaxdem.limestone(
         adhesion_force=0.0, r_eff=jnp.array([0.1e-6, 1e-6]), density=jnp.array([1000.0, 5000.0])
