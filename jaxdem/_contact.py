@@ -164,6 +164,14 @@ def _safe_nonzero(x: Array) -> Array:
     return jnp.where(x == 0, jnp.ones_like(x), x)
 
 
+def _cond(pred: Array, true_fun, false_fun, *operands):
+    """`lax.cond` on a scalar `pred` (a lone value runs one branch; under `vmap` JAX runs both
+    and selects, so both must be finite for every input), `where` over both for arrays."""
+    if jnp.ndim(pred) == 0:
+        return jax.lax.cond(pred, true_fun, false_fun, *operands)
+    return jnp.where(pred, true_fun(*operands), false_fun(*operands))
+
+
 # ----------------------------------------------------------------------------------------------
 # One function per equation.
 
@@ -275,20 +283,23 @@ def detachment_overlap(h_u: Array, law: ContactLaw, model: TomasModel) -> Array:
         return jnp.zeros_like(h_u)
     k, c = law.stiffness, law.limit_slope
     yielded = h_u > law.yield_overlap
-    h = jnp.where(yielded, h_u, 2.0 * law.yield_overlap + 1.0)  # a safe value below yield
-    rhs = loading_spring(h, law, model) + c * h
-    z_hertz = (rhs / k) ** (1.0 / 3.0)
-    z_line = jnp.sqrt(rhs / _safe_nonzero(c))
-    z = jnp.where(c > 0, jnp.minimum(z_hertz, z_line), z_hertz)
 
-    def newton(_, z):
-        f = k * z**3 + c * z**2 - rhs
-        fp = 3.0 * k * z**2 + 2.0 * c * z
-        return z - f / _safe_nonzero(fp)
+    def solve(h_u):
+        h = jnp.where(yielded, h_u, 2.0 * law.yield_overlap + 1.0)  # a safe value below yield
+        rhs = loading_spring(h, law, model) + c * h
+        z_hertz = (rhs / k) ** (1.0 / 3.0)
+        z_line = jnp.sqrt(rhs / _safe_nonzero(c))
+        z = jnp.where(c > 0, jnp.minimum(z_hertz, z_line), z_hertz)
 
-    z = jax.lax.fori_loop(0, 8, newton, z)
-    h_a = jnp.clip(h - z**2, 0.0, h)
-    return jnp.where(yielded, h_a, jnp.zeros_like(h_u))
+        def newton(_, z):
+            f = k * z**3 + c * z**2 - rhs
+            fp = 3.0 * k * z**2 + 2.0 * c * z
+            return z - f / _safe_nonzero(fp)
+
+        z = jax.lax.fori_loop(0, 8, newton, z)
+        return jnp.where(yielded, jnp.clip(h - z**2, 0.0, h), jnp.zeros_like(h_u))
+
+    return _cond(yielded, solve, jnp.zeros_like, h_u)
 
 
 def unloading_force(h: Array, h_a: Array, law: ContactLaw) -> Array:
@@ -515,13 +526,16 @@ def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: TomasMod
     units alike.
     """
     kinetic = 0.5 * law.mass * hdot**2
-    g = turning_energy(h, law, model)
     if not model.plastic:
-        return g + kinetic
+        return turning_energy(h, law, model) + kinetic
     h_y = law.yield_overlap
     if model.yield_law == "continuous":
         x = jnp.maximum(h, _last_force_zero(law, model))
-        return g + _turning_factor(x, law, model) * kinetic
+        h_a_x = detachment_overlap(x, law, model)
+        # (Past the force's last zero x = h: one solve for h_A, not two.)
+        h_a = _cond(x > h, lambda: detachment_overlap(h, law, model), lambda: h_a_x)
+        return turning_energy(h, law, model, h_a) + _turning_factor(x, law, model, h_a_x) * kinetic
+    g = turning_energy(h, law, model)
     bound = g + _turning_factor(h, law, model) * (kinetic + inward_well(h, law, model))
     # G may rise at h_Y, where the printed law halves the force: count a rise.
     above = turning_energy(h_y * (1.0 + 1e-7) + 1e-30, law, model)
@@ -529,10 +543,14 @@ def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: TomasMod
     return bound + jnp.where(h < h_y, jnp.maximum(above - below, 0.0), 0.0)
 
 
-def _turning_factor(x: Array, law: ContactLaw, model: TomasModel) -> Array:
-    r"""$A$ of `loading_escape_bound`: $2(k_{pl}+c)/(3Kz+2c)$ at and beyond yield, 1 below."""
+def _turning_factor(
+    x: Array, law: ContactLaw, model: TomasModel, h_a: Array | None = None
+) -> Array:
+    r"""$A$ of `loading_escape_bound`: $2(k_{pl}+c)/(3Kz+2c)$ at and beyond yield, 1 below
+    ($h_A$ at $x$ from `detachment_overlap`, unless given)."""
     k, c, k_pl = law.stiffness, law.limit_slope, law.plastic_stiffness
-    z = jnp.sqrt(jnp.maximum(x - detachment_overlap(x, law, model), 0.0))
+    h_a = detachment_overlap(x, law, model) if h_a is None else h_a
+    z = jnp.sqrt(jnp.maximum(x - h_a, 0.0))
     a = 2.0 * (k_pl + c) / _safe_nonzero(3.0 * k * z + 2.0 * c)
     return jnp.where(x >= law.yield_overlap, jnp.minimum(a, 1.0), 1.0)
 
