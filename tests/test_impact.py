@@ -182,6 +182,28 @@ def test_classic_scheme_without_landing_agrees():
     np.testing.assert_allclose(classic.contact_time, landed.contact_time, rtol=5e-3)
 
 
+def test_one_impact_alone_is_its_lane_of_a_batch():
+    """An impact alone runs unbatched in one compiled call (`_impact_one`), its Gear step and
+    status a `lax.switch` on its phase and the loading bound's h_A a `lax.cond`; in a batch every
+    phase is evaluated and selected. Same outcome either way, scalar or of shape (1,), for
+    elastic-plastic impacts that yield and detach (the programs of the tests around it)."""
+    alphas = [0.0, 0.3]
+    batch = jaxdem.impact(jaxdem.limestone(alpha_d=jnp.asarray(alphas)), 1.0, "elastic-plastic")
+    for i, alpha in enumerate(alphas):
+        one = jaxdem.impact(jaxdem.limestone(alpha_d=alpha), 1.0, "elastic-plastic")
+        assert one.restitution.shape == () and bool(one.yielded)
+        assert int(one.status) == int(batch.status[i]) == jaxdem.DETACHED
+        assert int(one.n_steps) == int(batch.n_steps[i])
+        for name in ("restitution", "max_overlap", "detachment_overlap", "energy_damping",
+                     "energy_plastic", "contact_time"):  # fmt: skip
+            assert float(getattr(one, name)) == pytest.approx(
+                float(getattr(batch, name)[i]), rel=1e-12, abs=1e-30
+            ), name
+    shaped = jaxdem.impact(jaxdem.limestone(alpha_d=jnp.asarray([0.3])), 1.0, "elastic-plastic")
+    assert shaped.restitution.shape == (1,)
+    assert float(shaped.restitution[0]) == float(one.restitution)
+
+
 @pytest.mark.parametrize("v0", [0.1, 1.0, 10.0])
 def test_hysteresis_loss_is_the_area_of_the_loop(v0):
     """alpha_d = 0, elastic-plastic: all the kinetic energy lost is the area between the
@@ -218,12 +240,6 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
     np.testing.assert_allclose(via_vmap, batched, rtol=1e-12)
     via_jit = jax.jit(f)(jnp.asarray(alpha[3]), jnp.asarray(v0[3]))
     assert float(via_jit) == pytest.approx(batched[3], rel=1e-12)
-    # One impact called directly (one compiled call: `_impact_one`), scalar or of shape (1,).
-    one = jaxdem.impact(p._replace(alpha_d=alpha[3]), v0[3], "elastic")
-    one_1 = jaxdem.impact(p._replace(alpha_d=alpha[3:4]), v0[3:4], "elastic")
-    assert one.restitution.shape == () and one_1.restitution.shape == (1,)
-    assert float(one.restitution) == pytest.approx(batched[3], rel=1e-12)
-    assert float(one_1.restitution[0]) == float(one.restitution)
     # vmap over a whole parameter pytree (here the radius and the density).
     params = jaxdem.limestone(
         adhesion_force=0.0, r_eff=jnp.array([0.1e-6, 1e-6]), density=jnp.array([1000.0, 5000.0])
