@@ -287,7 +287,7 @@ def detachment_overlap(h_u: Array, law: ContactLaw, model: TomasModel) -> Array:
     def solve(h_u):
         h = jnp.where(yielded, h_u, 2.0 * law.yield_overlap + 1.0)  # a safe value below yield
         rhs = loading_spring(h, law, model) + c * h
-        z_hertz = (rhs / k) ** (1.0 / 3.0)
+        z_hertz = jnp.cbrt(rhs / k)
         z_line = jnp.sqrt(rhs / _safe_nonzero(c))
         z = jnp.where(c > 0, jnp.minimum(z_hertz, z_line), z_hertz)
 

@@ -251,6 +251,17 @@ def _restart(system, phase, x, v, memory, args, dt) -> Array:
 # The named pieces of one step.
 
 
+def _grading(frac: Array, p: float) -> Array:
+    """`frac ** p` for frac > 0, by square roots for the usual exponents (`pow` costs several
+    times a square root on CPUs, and this runs at every step)."""
+    if p == 0.75:
+        root = jnp.sqrt(frac)
+        return root * jnp.sqrt(root)
+    if p == 0.5:
+        return jnp.sqrt(frac)
+    return frac**p
+
+
 def graded_step(system, k: _Carry, args, options: GearOptions) -> Array:
     """The step size: the phase's base step, graded towards the system's singular points and
     ramped after a restart (module docstring)."""
@@ -260,11 +271,12 @@ def graded_step(system, k: _Carry, args, options: GearOptions) -> Array:
     tau_s = system.singular_time(phase, x, v, memory, args)
     width = options.grading_width * k.dt_base
     q = options.grading_power
-    first = width * (q * width / k.dt_base) ** (-q)  # first step of the graded mesh
+    # The first step of the graded mesh, w (q w / dt_base)^{-q}: a constant times the width.
+    first = width * (q * options.grading_width) ** (-q)
     # The mesh moves with the events, so it is differentiated too (smoothly: no NaN at 0).
     frac = jnp.minimum(tau_s, width) / width
     pos = frac > 0
-    dt_s = k.dt_base * jnp.where(pos, jnp.where(pos, frac, 1.0) ** (1.0 - 1.0 / q), 0.0)
+    dt_s = k.dt_base * jnp.where(pos, _grading(jnp.where(pos, frac, 1.0), 1.0 - 1.0 / q), 0.0)
     dt_r = options.ramp * k.tau
     return jnp.clip(jnp.minimum(dt_s, dt_r), jnp.minimum(first, eps * k.dt_base), k.dt_base)
 

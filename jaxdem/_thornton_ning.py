@@ -94,10 +94,11 @@ def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
     `(F, a, U)` — force, contact radius and potential ($U = 0$ at `x_rel` = 0). JKR for
     $w > 0$ (`jaxdem._jkr`, in the curve's own JKR units: length $D\rho^{1/3}$, radius
     $A\rho^{2/3}$, force $4\pi w R\rho$), Hertz for $w = 0$."""
-    d = _safe(c.d_ratio, c.adhesive) * rho ** (1.0 / 3.0)
+    cube_root = jnp.cbrt(rho)  # (cheaper than pow, and this runs at every step)
+    d = _safe(c.d_ratio, c.adhesive) * cube_root
     u = contact_radius(x_rel / d)
     f_unit = c.f_ratio * rho
-    jkr = (f_unit * jkr_force(u), _safe(c.a_ratio, c.adhesive) * rho ** (2.0 / 3.0) * u * u)
+    jkr = (f_unit * jkr_force(u), _safe(c.a_ratio, c.adhesive) * cube_root**2 * u * u)
     u_jkr = f_unit * d * jkr_potential(u)
     root = jnp.sqrt(rho)
     hertz = (root * _power(x_rel, 1.5), _power(rho * x_rel, 0.5))
@@ -108,7 +109,7 @@ def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
 
 def _break_overlap(rho: Array, c: TNCoefficients, u_end: float) -> Array:
     """`x_rel` where the curve of radius $\\rho R$ breaks (0 without adhesion)."""
-    d = c.d_ratio * rho ** (1.0 / 3.0)
+    d = c.d_ratio * jnp.cbrt(rho)
     return jnp.where(c.adhesive, d * jkr_overlap(u_end), 0.0)
 
 
