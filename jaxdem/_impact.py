@@ -179,9 +179,24 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
 
 
 #: A batch of more than twice this many impacts runs as a work queue through this many lanes
-#: (a lane that ends takes the next impact): on the CPU a step costs per lane about the same
-#: from ~1000 lanes up, and the queue's cost follows the mean number of steps, not the maximum.
+#: or more (`queue_lanes`; a lane that ends takes the next impact): the queue's cost follows
+#: the mean number of steps, not the maximum.
 QUEUE_LANES = 512
+
+
+def queue_lanes(n: int) -> int | None:
+    """The lanes of the work queue for a batch of `n` impacts (None: lockstep): `QUEUE_LANES`,
+    doubled up to 4 times that while every lane still gets 8 impacts or more. More lanes
+    spread the per-kernel cost of XLA:CPU over more impacts (8192 elastic impacts: 73-75 ns
+    per lane-step through 512 lanes, 68-70 through 1024); fewer shorten the tail where the
+    lanes that have no impact left wait for the last ones (3584 elastic-plastic impacts of
+    widely spread step counts: 0.88 s through 512 lanes, 1.04 s through 1024)."""
+    if n <= 2 * QUEUE_LANES:
+        return None
+    lanes = QUEUE_LANES
+    while lanes < 4 * QUEUE_LANES and n >= 16 * lanes:
+        lanes *= 2
+    return lanes
 
 
 def _solve_batch(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
@@ -195,7 +210,7 @@ def _solve_batch(config: ImpactConfig, params: Params, v0: Array) -> dict[str, A
         return one.args, one.scales, one.phase, one.x, one.v, one.memory
 
     args, scales, phase, x, v, memory = jax.vmap(start)(params, v0)
-    lanes = QUEUE_LANES if v0.shape[0] > 2 * QUEUE_LANES else None
+    lanes = queue_lanes(v0.shape[0])
     sol = gear_solve_batch(system, x, v, phase, memory, args, config.gear_options, lanes=lanes)
     return jax.vmap(functools.partial(_outcome, config))(params, args, scales, v, sol)
 
