@@ -165,10 +165,13 @@ def _safe_nonzero(x: Array) -> Array:
 
 
 def _cond(pred: Array, true_fun, false_fun, *operands):
-    """`lax.cond` on a scalar `pred` (a lone value runs one branch; under `vmap` JAX runs both
-    and selects, so both must be finite for every input), `where` over both for arrays."""
+    """`lax.cond` on a scalar `pred` whose branches give the same type (a lone value runs one
+    branch; under `vmap` JAX runs both and selects, so both must be finite for every input);
+    otherwise (arrays, or branches that promote differently) `where` over both."""
     if jnp.ndim(pred) == 0:
-        return jax.lax.cond(pred, true_fun, false_fun, *operands)
+        types = [jax.eval_shape(f, *operands) for f in (true_fun, false_fun)]
+        if len({(t.shape, t.dtype, t.weak_type) for t in types}) == 1:
+            return jax.lax.cond(pred, true_fun, false_fun, *operands)
     return jnp.where(pred, true_fun(*operands), false_fun(*operands))
 
 

@@ -113,9 +113,11 @@ class HybridSystem(Protocol):
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
     # ends the solve exactly there (`land_on_stop`).
 
-    # Optional attribute `n_phases`: None, or the number of phases, coded 0 .. n_phases - 1,
-    # where every method also accepts the phase as a Python int. A lane solved alone then
-    # evaluates its step and status in its own phase only (`lax.switch`, `gear_solve_batch`).
+    # Optional attribute `n_phases`: None, or the number of phases, coded exactly
+    # 0 .. n_phases - 1, where `acceleration`, `guards`, `singular_time` and `status` also
+    # accept the phase as a Python int. A lane solved alone then evaluates its cheap step and
+    # its status in its own phase only (`lax.switch`, `gear_solve_batch`); the landing still
+    # evaluates every phase.
 
 
 @dataclasses.dataclass(frozen=True)
@@ -746,10 +748,11 @@ def gear_solve_batch(
     scattered back; a flagged lane that finds the buffer full keeps its state and takes the same
     step again next iteration, so results do not depend on the buffer's size. When no lane is
     flagged the landing is skipped altogether (`lax.cond`), which makes one lane alone cheap
-    too. A lane alone runs unbatched, its step and its status a `lax.switch` on its phase (for
-    a system with `n_phases`): it evaluates its own phase's force and stuck criterion only,
-    where under `vmap` every phase's would be evaluated and selected. `locate_events=False` and recording are not supported here (use `gear_solve` under
-    `vmap` or `lax.map`). Returns a `GearSolution` with a lane axis.
+    too. A lane alone runs unbatched, its cheap step and its status a `lax.switch` on its
+    phase (for a system with `n_phases`): it evaluates its own phase's force and stuck
+    criterion only, where under `vmap` every phase's would be evaluated and selected.
+    `locate_events=False` and recording are not supported here (use `gear_solve` under `vmap`
+    or `lax.map`). Returns a `GearSolution` with a lane axis.
 
     **Work queue.** With `lanes` smaller than the number of inputs, only `lanes` solves run at a
     time: a lane whose solve ends hands its result over and takes the next input, so the cost

@@ -352,6 +352,18 @@ def _impact_one(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     return outcome_from_arrays({k: o[0] for k, o in out.items()})
 
 
+@jax.jit
+def _scalars(params: Params, v0: Array) -> tuple[Params, Array]:
+    """The inputs of one impact as 0-d arrays (in one call: op by op, a dispatch each)."""
+    return jax.tree.map(lambda x: jnp.reshape(x, ()), (params, v0))
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _reshaped(shape: tuple, one: Outcome) -> Outcome:
+    """The `Outcome` of one impact in the inputs' `shape` (one element)."""
+    return jax.tree.map(lambda o: jnp.reshape(o, shape + o.shape), one)
+
+
 def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
     `lane_bucket`, so that batches of similar sizes share one compiled program. Not padded:
@@ -365,8 +377,7 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     if n == 1:
         if shape == ():
             return _impact_one(config, params, v0)
-        one = _impact_one(config, Params(*(jnp.reshape(x, ()) for x in params)), v0.reshape(()))
-        return jax.tree.map(lambda o: jnp.reshape(o, shape + o.shape), one)
+        return _reshaped(shape, _impact_one(config, *_scalars(params, v0)))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
     lanes = n if config.trajectory or traced else lane_bucket(n)
     params, v0 = _to_lanes(lanes, params, v0)

@@ -78,9 +78,12 @@ class ContactModel(abc.ABC):
 
     #: Number of guard functions of every phase.
     n_guards: ClassVar[int] = 2
-    #: Number of phases, coded 0 .. n_phases - 1, if every method also takes the phase as a
-    #: Python int (the `jnp.select`/`where` on it then fold): an impact solved alone evaluates
-    #: its step in its own phase only (`lax.switch`). None: every phase is evaluated and selected.
+    #: Number of phases, coded exactly 0 .. n_phases - 1 (`lax.switch` clamps any other code),
+    #: if the methods of a Gear step and of the stuck test (`forces`, `guards`,
+    #: `singular_time`, `escape_energy`, `is_apart`) also take the phase as a Python int (the
+    #: `jnp.select`/`where` on it then fold): an impact solved alone then evaluates its cheap
+    #: step and its status in its own phase only (`lax.switch`). None: every phase is
+    #: evaluated and selected. A subclass that adds a phase must update it.
     n_phases: ClassVar[int | None] = None
     #: $h_{max}/R^{eff}$ beyond which an impact leaves the law's assumptions (`Outcome.valid`).
     strain_limit: ClassVar[float] = 0.1

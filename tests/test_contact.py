@@ -184,6 +184,19 @@ def test_elastic_model_has_no_yield_and_h_a_zero():
     )
     # Below yield the elastic-plastic model also keeps h_A = 0 exactly.
     np.testing.assert_array_equal(contact.detachment_overlap(0.5 * law.yield_overlap, law, EP), 0.0)
+    # One overlap (`lax.cond`: the Newton solve past yield only, as in a lone impact) and a
+    # batch of them (`where`) against eq. 9 solved by bisection; also a Python int, and a
+    # float32 law under x64 (branches that promote differently).
+    p = jaxdem.limestone()
+    one, c = jaxdem.contact_law(p), si_constants(p)
+    h_u = 3.0 * float(one.yield_overlap)
+    lanes = contact.detachment_overlap(jnp.asarray([0.5, 3.0]) * one.yield_overlap, one, EP)
+    np.testing.assert_allclose(lanes, [0.0, np_h_a(h_u, c)], rtol=1e-10)
+    assert float(contact.detachment_overlap(0, one, EP)) == 0.0
+    h_a = contact.detachment_overlap(h_u, one, EP)
+    assert float(h_a) == pytest.approx(np_h_a(h_u, c), rel=1e-10)
+    h_a32 = contact.detachment_overlap(h_u, jax.tree.map(lambda x: x.astype("float32"), one), EP)
+    assert h_a32.dtype == jnp.float32 and float(h_a32) == pytest.approx(float(h_a), rel=1e-5)
 
 
 def test_potential_is_the_integral_of_the_conservative_force():
