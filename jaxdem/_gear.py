@@ -830,9 +830,12 @@ def gear_solve_batch(
         )
 
         if capacity < n_lanes:
+            # The flagged lanes landed this iteration (the rest wait for the next one): found
+            # once, outside the cond (a cumulative sum over the lanes, which XLA does not share
+            # between the cond's branch and the code after it).
+            idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
 
             def with_landing(ends):
-                idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
                 safe = jnp.minimum(idx, n_lanes - 1)
                 sub = lanes(landed)(
                     take(k, safe), r[safe], dt[safe], r_new[safe], g[safe], g_new[safe],
@@ -842,8 +845,6 @@ def gear_solve_batch(
                     lambda all_, part: all_.at[idx].set(part, mode="drop"), ends, sub
                 )
 
-            # Which flagged lanes are landed this iteration (the rest wait for the next one).
-            idx = jnp.nonzero(flag, size=capacity, fill_value=n_lanes)[0]
             served = jnp.zeros((n_lanes,), bool).at[idx].set(True, mode="drop")
             advance = active & (~flag | served)
         else:
