@@ -771,7 +771,7 @@ def gear_solve_batch(
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_items,))
     c = jnp.asarray(options.corrector, dtype).reshape((6,))
-    # A lane alone runs unbatched, its step and status in its own phase only (`_by_phase`).
+    # A lane alone runs unbatched, its cheap step and status in its own phase only (`_by_phase`).
     alone = n_lanes == 1
     lanes = _one_lane if alone else jax.vmap
     in_phase = functools.partial(_by_phase, system) if alone else (lambda method: method)

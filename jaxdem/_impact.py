@@ -345,8 +345,9 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
 
 @functools.partial(jax.jit, static_argnums=(0,))
 def _impact_one(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
-    """One impact of 0-d inputs, the one-lane solve and its `Outcome` in one compiled call
-    (padded, solved and unpacked in three, a small impact cost more in dispatch than solve)."""
+    """One impact of 0-d inputs: the one-lane solve and its `Outcome` in one compiled call
+    (as three calls, padding, solve and unpacking, a small impact cost more in dispatch than
+    in solving)."""
     lane = functools.partial(jnp.reshape, shape=(1,))
     out = _impact_lanes(config, Params(*map(lane, params)), lane(v0))
     return outcome_from_arrays({k: o[0] for k, o in out.items()})

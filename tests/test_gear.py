@@ -189,7 +189,7 @@ def test_batched_solve_lands_the_same_steps_whatever_its_buffer(landing_lanes, l
     lane that finds the buffer full retries next iteration) gives, lane for lane, what
     `gear_solve` under `vmap` gives: the same steps, the same crossing, the exact e; also as a
     work queue of 3 lanes through the 8 inputs (a lane that ends takes the next input), and of
-    one lane: a lane alone runs unbatched, its step and status a `lax.switch` on its phase."""
+    one lane: a lane alone runs unbatched, its cheap step and status a `lax.switch` on its phase."""
     from jaxdem._gear import gear_solve_batch
 
     n = 8

@@ -183,8 +183,8 @@ def test_classic_scheme_without_landing_agrees():
 
 
 def test_one_impact_alone_is_its_lane_of_a_batch():
-    """An impact alone runs unbatched in one compiled call (`_impact_one`), its Gear step and
-    status a `lax.switch` on its phase and the loading bound's h_A a `lax.cond`; in a batch every
+    """An impact alone runs unbatched in one compiled call (`_impact_one`), its cheap Gear step
+    and status a `lax.switch` on its phase and the loading bound's h_A a `lax.cond`; in a batch every
     phase is evaluated and selected. Same outcome either way, scalar or of shape (1,), for
     elastic-plastic impacts that yield and detach (the programs of the tests around it)."""
     alphas = [0.0, 0.3]
