@@ -172,17 +172,19 @@ class _Fit(NamedTuple):
 
 
 def _with_forward_jacobian(fun):
-    """`fun(u, data) -> r` as a function whose reverse-mode derivative in `u` is taken in
-    forward mode (`jacfwd`, one tangent per fitted parameter), so that optax's line search can
-    `value_and_grad` through the Gear while-loop (which has no reverse mode of its own)."""
+    """`fun(u, data) -> (r, aux)` as `(residual, jacobian)`: `residual(u, data) -> r`, whose
+    reverse-mode derivative in `u` is taken in forward mode (`jacfwd`, one tangent per fitted
+    parameter), so that optax's line search can `value_and_grad` through the Gear while-loop
+    (which has no reverse mode of its own); and the jitted `jacobian(u, data) -> (dr/du, aux)`
+    it uses, for the caller's final Jacobian and values at no extra trace."""
 
     # Jitted once here, so that the several places where optax evaluates the loss and its
     # gradient (the iteration and its line search) share one trace of each: JAX caches a
     # jitted function's trace, if `fun` closes over no traced value; a plain function is
     # traced and differentiated again at every call site (the curve fit's trace: 18-20 s
     # before, 15-16 s after).
-    value = jax.jit(fun)
-    jacobian = jax.jit(jax.jacfwd(fun))
+    value = jax.jit(lambda u, data: fun(u, data)[0])
+    jacobian = jax.jit(jax.jacfwd(fun, has_aux=True))
 
     @jax.custom_vjp
     def residual(u, data):
@@ -193,19 +195,20 @@ def _with_forward_jacobian(fun):
 
     def bwd(res, g):
         u, data = res
-        jac = jacobian(u, data)
+        jac, _ = jacobian(u, data)
         return jnp.tensordot(g, jac, axes=g.ndim), jax.tree.map(jnp.zeros_like, data)
 
     residual.defvjp(fwd, bwd)
-    return residual
+    return residual, jacobian
 
 
-def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
+def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> tuple[_Fit, Any]:
     """Minimise $\tfrac12|r(u)|^2$ by `optax.lbfgs` (zoom line search), stopping when the loss
-    falls below `tol` or after `max_iter` iterations."""
+    falls below `tol` or after `max_iter` iterations; `residual(u, data) -> (r, aux)`. Returns
+    the fit and the jitted `jacobian(u, data) -> (dr/du, aux)` (`_with_forward_jacobian`)."""
     import optax  # imported when a fit runs: `import jaxdem` stays quick
 
-    residual = _with_forward_jacobian(residual)
+    residual, jacobian = _with_forward_jacobian(residual)
 
     def loss(u):
         r = residual(u, data)
@@ -233,7 +236,7 @@ def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> _Fit:
     u, state, n, hist = lax.while_loop(cond, body, (u0, opt.init(u0), jnp.asarray(0), hist0))
     final = loss(u)
     hist = jnp.where(jnp.arange(max_iter) < n, hist, final)
-    return _Fit(u, final, hist, n)
+    return _Fit(u, final, hist, n), jacobian
 
 
 # ----------------------------------------------------------------------------------------------
@@ -451,32 +454,31 @@ class CurveFit(NamedTuple):
 def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
     is_alpha = np.asarray([n == "alpha_d" for n in names])
 
-    def build(u, p):
+    def values_of(u, p):
         # Log form around the starting values p (the residual closes over no traced value, so
         # that its jitted trace is shared by every call site, `_with_forward_jacobian`).
         scale = jnp.stack([jnp.abs(getattr(p, n)) for n in names])
         sign = jnp.stack([jnp.sign(getattr(p, n)) for n in names])
-        values = jnp.where(is_alpha, _alpha_from(u), sign * scale * jnp.exp(u))
+        return jnp.where(is_alpha, _alpha_from(u), sign * scale * jnp.exp(u))
+
+    def build(u, p):
+        values = values_of(u, p)
         return p._replace(**{n: values[i] for i, n in enumerate(names)})
 
     def residual_fn(u, data):
         p, v, e, w = data
-        q = build(u, p)
-        return (jax.vmap(lambda vi: _solve(config, q, vi)["restitution"])(v) - e) * w
+        out = jax.vmap(lambda vi: _solve(config, build(u, p), vi))(v)
+        return (out["restitution"] - e) * w, (out["restitution"], out["status"])
 
-    residual = residual_fn
+    data = (params, v0, e_data, weights)
     u0 = jnp.where(is_alpha, _alpha_to(params.alpha_d), 0.0).astype(v0.dtype)
-    fit = _lbfgs(residual, u0, (params, v0, e_data, weights), max_iter, 1e-30)
-    q = build(fit.u, params)
-
-    def curve(values):
-        qq = q._replace(**{n: values[i] for i, n in enumerate(names)})
-        return jax.vmap(lambda vi: _solve(config, qq, vi)["restitution"])(v0)
-
-    values = jnp.stack([getattr(q, n) for n in names])
-    jac = jax.jacfwd(curve)(values)
-    status = jax.vmap(lambda vi: _solve(config, q, vi)["status"])(v0)
-    return values, jac, curve(values), status, fit.loss, fit.history, fit.iterations
+    fit, jacobian = _lbfgs(residual_fn, u0, data, max_iter, 1e-30)
+    # The weighted Jacobian in the parameters themselves, by the chain rule through the log
+    # form (each value depends on its own u only; d value/du > 0): the optimiser's own jitted
+    # Jacobian, so the final curve, status and Jacobian cost no further trace or compilation.
+    jac_u, (curve, status) = jacobian(fit.u, data)
+    values, dvalues = jax.jvp(lambda u: values_of(u, params), (fit.u,), (jnp.ones_like(fit.u),))
+    return values, jac_u / dvalues, curve, status, fit.loss, fit.history, fit.iterations
 
 
 def fit_restitution_curve(
@@ -542,8 +544,8 @@ def fit_restitution_curve(
         jnp.asarray(np.concatenate([w, np.zeros(lanes - n)]), dtype),
         int(max_iter),
     )
+    # (the Jacobian of the weighted residuals)
     jac, curve, status = np.asarray(jac)[:n], np.asarray(curve)[:n], np.asarray(status)[:n]
-    jac = jac * w[:, None]  # weighted Jacobian of the residuals
     resid = (np.asarray(curve) - e) * w
     dof = v.size - len(fit)
     s2 = 1.0 if sigma is not None else float(np.sum(resid**2) / dof)

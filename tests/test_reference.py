@@ -83,7 +83,16 @@ def grid():
     params, v0 = _grid()
     runs = {}
     for model in MODELS:
-        ref, d_ref = _solver(model, "diffrax", tangent=True)(params.alpha_d)
+        # The reference's own derivative on the elastic-plastic model only (its forward
+        # sensitivity there is the elaborate one, with the yield event; the grid's impacts that
+        # do not yield are elastic ones, so Antypov & Elliott's derivative checks it too). The
+        # elastic model's derivative is checked against the exact one and a central difference
+        # of the reference (`test_gear_derivative_against_reference_difference`, whose program
+        # this is): the jvp of the reference compiles for ~20 s, the plain one for ~4 s.
+        if model == MODELS[1]:
+            ref, d_ref = _solver(model, "diffrax", tangent=True)(params.alpha_d)
+        else:
+            ref, d_ref = _solver(model, "diffrax")(params.alpha_d), None
         default, d_default = _solver(model, tangent=True)(params.alpha_d)
         runs[model] = dict(
             ref=ref,
@@ -221,37 +230,43 @@ def test_slow_exits_are_not_missed():
 
 def test_derivative_in_alpha(grid):
     r"""$\partial e/\partial\alpha_d$ (forward mode, under `jit` of the vmapped solve) against
-    Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (elastic, no adhesion),
-    and Gear's against the reference's: its jvp, and a central difference of its results.
+    Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (no adhesion, no yield),
+    and Gear's against the reference's on the elastic-plastic model: its jvp here, a central
+    difference of its results for the elastic model (next test).
 
     The reference's derivative is its own forward sensitivity (variational equations integrated
-    with the state, plus the event-time correction; `jaxdem._reference`), an independent
+    with the state, plus the event-time corrections; `jaxdem._reference`), an independent
     derivative rather than diffrax's differentiated event location."""
     params, v0, runs = grid
     alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))
     f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
+    e = _antypov_restitution(alpha)
+    exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
     for model in MODELS:
         ref, gear = runs[model]["ref"], runs[model]["default"]
-        d_ref = np.asarray(runs[model]["d_ref"].restitution)
         d_gear = np.asarray(runs[model]["d_default"].restitution)
         detached = np.asarray(ref.detached) & np.asarray(gear.detached)
-        plain = detached & (f_h0 == 0)
-        if model == "elastic":
-            e = _antypov_restitution(alpha)
-            exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
-            np.testing.assert_allclose(d_gear[plain], exact[plain], rtol=1e-5)
-            np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
-        # Every detached impact, adhesive or not, slow or fast: the two derivatives are computed
-        # independently (Gear's loop differentiated; the reference's variational equations and
-        # event-time corrections), and agree to 1e-6 (measured: 2e-8, 1.4e-7 on the slow
-        # adhesive impacts whose e is ill-conditioned).
+        # Hertz + Tsuji: no adhesion, and (elastic-plastic) no yield.
+        plain = detached & (f_h0 == 0) & ~np.asarray(ref.yielded)
+        assert np.any(plain), model
+        np.testing.assert_allclose(d_gear[plain], exact[plain], rtol=1e-5)
+        stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
+        # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
+        assert np.all(d_gear[stuck] == 0)
+        if runs[model]["d_ref"] is None:
+            continue
+        d_ref = np.asarray(runs[model]["d_ref"].restitution)
+        np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
+        assert np.all(d_ref[stuck] == 0)
+        # Every detached impact, adhesive or not, yielded or not, slow or fast: the two
+        # derivatives are computed independently (Gear's loop differentiated; the reference's
+        # variational equations and event-time corrections), and agree to 1e-6 (measured: 2e-8,
+        # 1.4e-7 on the slow adhesive impacts whose e is ill-conditioned).
         adhesive = detached & (f_h0 < 0)
         assert np.any(adhesive) and np.any(adhesive & (np.asarray(v0) < 0.1))
+        assert np.any(detached & np.asarray(ref.yielded))
         err = np.abs(d_ref - d_gear) / np.where(d_gear != 0, np.abs(d_gear), 1.0)
         assert np.all(err[detached] <= 1e-6), (model, err[detached])
-        # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
-        stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
-        assert np.all(d_ref[stuck] == 0) and np.all(d_gear[stuck] == 0)
 
 
 def test_gear_derivative_against_reference_difference(grid):
