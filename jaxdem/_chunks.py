@@ -83,28 +83,29 @@ def pad(x: np.ndarray, size: int) -> np.ndarray:
 
 #: Batches up to this many lanes run in a few sizes (`lane_bucket`); larger ones as they are.
 BUCKET_LIMIT = 1024
-#: ... the next power of two up to this size, then the next multiple of it.
+#: ... the next power of four up to this size, then the next multiple of it.
 BUCKET_STEP = 64
 
 
 def lane_bucket(n: int, multiple: int = 1) -> int:
-    """The number of lanes a batch of `n` runs in: the next power of two up to `BUCKET_STEP`
-    (64), then the next multiple of 64 up to `BUCKET_LIMIT` (1024), then `n` itself; rounded
-    up to a multiple of `multiple` (the device count); 0 for an empty batch.
+    """The number of lanes a batch of `n` runs in: the next power of four up to `BUCKET_STEP`
+    (64: 4, 16 or 64 lanes), then the next multiple of 64 up to `BUCKET_LIMIT` (1024), then `n`
+    itself; rounded up to a multiple of `multiple` (the device count); 0 for an empty batch.
 
     A compiled solve is specialised to its number of lanes; padding to a few sizes (with copies
-    of a real lane, discarded afterwards) lets one compiled program serve every batch of 3 or
-    4 impacts, of 5 to 8, ..., of 577 to 640, in a session and in the persistent compilation
-    cache. A batch runs in lockstep until its slowest lane ends, and a copy of a lane ends with
-    it (but for a few iterations waiting behind the real lanes for the landing buffer), so the
-    padding costs mainly per-lane arithmetic: at most twice the lanes of a batch of up to 64
-    (where a step costs little more for more lanes), fewer than 64 lanes more above.
+    of a real lane, discarded afterwards) lets one compiled program serve every batch of 2 to 4
+    impacts, of 5 to 16, of 17 to 64, ..., of 577 to 640, in a session and in the persistent
+    compilation cache (a compilation takes seconds, a small batch's run milliseconds). A batch
+    runs in lockstep until its slowest lane ends, and a copy of a lane ends with it (but for a
+    few iterations waiting behind the real lanes for the landing buffer), so the padding costs
+    mainly per-lane arithmetic: at most four times the lanes of a batch of up to 64 (where a
+    step costs little more for more lanes), fewer than 64 lanes more above.
     """
     n = int(n)
     if n <= 0:
         return 0
     if n <= BUCKET_STEP:
-        lanes = 1 << (n - 1).bit_length()
+        lanes = 4 ** -(-(n - 1).bit_length() // 2)
     elif n <= BUCKET_LIMIT:
         lanes = -(-n // BUCKET_STEP) * BUCKET_STEP
     else:

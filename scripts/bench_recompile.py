@@ -3,9 +3,10 @@
     JAXDEM_COMPILATION_CACHE=off python scripts/bench_recompile.py
 
 A compiled solve is specialised to its number of lanes; `jaxdem.impact` runs a batch of n <= 1024
-impacts in the next power of two of lanes (`jaxdem._chunks.lane_bucket`). In one process, with
+impacts in the next power of four of lanes up to 64, then the next multiple of 64
+(`jaxdem._chunks.lane_bucket`). In one process, with
 the persistent cache off: 3 impacts (compiles the 4-lane program), then 4 impacts (the same
-size class: no compilation), then 5 (a new class: compiles the 8-lane program), each call timed
+size class: no compilation), then 5 (a new class: compiles the 16-lane program), each call timed
 with its tracing and compilation. The difference between the last two is what a new batch size
 cost every time before the size classes.
 """

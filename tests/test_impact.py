@@ -250,7 +250,7 @@ def test_jit_and_vmap_over_v0_and_over_parameters(no_adhesion):
 
 
 def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
-    """A batch runs padded to its lane bucket (here the next power of two): 33 impacts run in the
+    """A batch runs padded to its lane bucket (here the next power of four): 33 impacts run in the
     64-lane program of the fixture's 40, compiled once, and the padding lanes (copies of a
     real one) change nothing — bit for bit the same as the 40-lane batch, which the test above
     compares with the one-lane solve under vmap."""
@@ -258,10 +258,10 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
     from jaxdem._impact import _impact_lanes
 
     alpha, v0, out = no_adhesion
-    assert [lane_bucket(n) for n in (1, 2, 3, 33, 40, 64, 65, 600, 1024, 1025)] == [
-        1, 2, 4, 64, 64, 64, 128, 640, 1024, 1025
+    assert [lane_bucket(n) for n in (1, 2, 3, 5, 16, 17, 33, 40, 64, 65, 600, 1024, 1025)] == [
+        1, 4, 4, 16, 16, 64, 64, 64, 64, 128, 640, 1024, 1025
     ]  # fmt: skip
-    assert lane_bucket(5, multiple=4) == 8 and lane_bucket(65, multiple=3) == 129
+    assert lane_bucket(5, multiple=3) == 18 and lane_bucket(65, multiple=3) == 129
     assert lane_bucket(0) == 0
     # An empty batch stays empty (nothing to copy into padding lanes).
     from jaxdem._impact import _to_lanes
