@@ -393,7 +393,15 @@ def _dtype_of(x: Any):
 def _common_dtype(params: Params, v0: Any):
     """The floating dtype of a solve: the inputs' floating dtypes together, at least float32
     (integers count as no wider), float64 only where JAX's x64 mode is on."""
-    floats = [d for d in map(_dtype_of, list(params) + [v0]) if np.issubdtype(d, np.floating)]
+    dtypes = tuple(map(_dtype_of, list(params) + [v0]))
+    return _promoted(dtypes, bool(jax.config.jax_enable_x64))
+
+
+@functools.lru_cache(maxsize=64)
+def _promoted(dtypes: tuple, x64: bool):
+    """`_common_dtype` of inputs of these dtypes (cached: numpy's promotion costs ~20 µs a call,
+    a lone impact's whole call ~0.5 ms); `x64` keys the cache on JAX's mode."""
+    floats = [d for d in dtypes if np.issubdtype(d, np.floating)]
     return jax.dtypes.canonicalize_dtype(np.result_type(np.float32, *floats))
 
 
