@@ -474,7 +474,7 @@ def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
     u0 = jnp.where(is_alpha, _alpha_to(params.alpha_d), 0.0).astype(v0.dtype)
     fit, jacobian = _lbfgs(residual_fn, u0, data, max_iter, 1e-30)
     # The weighted Jacobian in the parameters themselves, by the chain rule through the log
-    # form (each value depends on its own u only; d value/du > 0): the optimiser's own jitted
+    # form (each value depends on its own u only; d value/du != 0): the optimiser's own jitted
     # Jacobian, so the final curve, status and Jacobian cost no further trace or compilation.
     jac_u, (curve, status) = jacobian(fit.u, data)
     values, dvalues = jax.jvp(lambda u: values_of(u, params), (fit.u,), (jnp.ones_like(fit.u),))
