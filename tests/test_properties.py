@@ -58,10 +58,15 @@ def _params(cases):
 
 
 @functools.cache
-def _solver(model: str, steps: int = jaxdem.DEFAULT_STEPS_PER_CONTACT):
-    """The batched impact and its tangent in alpha_d, one jitted function per setting."""
+def _solver(model: str, steps: int = jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent: bool = True):
+    """The batched impact and (with `tangent`) its tangent in alpha_d, one jitted function per
+    setting (without the tangent, a program of half the size: the finer solve below)."""
 
     def solve(params, v0):
+        if not tangent:
+            out = jaxdem.impact(params, v0, model, steps_per_contact=steps, autodiff="forward")
+            return out, None
+
         def e_of(alpha):
             out = jaxdem.impact(
                 params._replace(alpha_d=alpha),
@@ -80,9 +85,9 @@ def _solver(model: str, steps: int = jaxdem.DEFAULT_STEPS_PER_CONTACT):
     return jax.jit(solve)
 
 
-def _solve(model, cases, steps=jaxdem.DEFAULT_STEPS_PER_CONTACT):
+def _solve(model, cases, steps=jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent=True):
     params, v0 = _params(cases)
-    return params, v0, *_solver(model, steps)(params, jnp.asarray(v0))
+    return params, v0, *_solver(model, steps, tangent)(params, jnp.asarray(v0))
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -134,7 +139,7 @@ def test_every_impact_decided_and_physical(model, cases):
 def test_outcome_unchanged_with_twice_the_steps(model, cases):
     steps = jaxdem.DEFAULT_STEPS_PER_CONTACT
     params, v0, coarse, _ = _solve(model, cases, steps)
-    *_, fine, _ = _solve(model, cases, 2 * steps)
+    *_, fine, _ = _solve(model, cases, 2 * steps, tangent=False)
     e1, e2 = np.asarray(coarse.restitution), np.asarray(fine.restitution)
     near_boundary = (np.minimum(e1, e2) < 0.05) & (np.maximum(e1, e2) > 0)
     same = ~near_boundary
