@@ -41,8 +41,7 @@ def box() -> tuple[jaxdem.Params, jax.Array]:
 
 def run(lanes: int, params, v0, repeats: int):
     """Best wall time of `repeats` calls (after one to compile), the queue through `lanes` lanes."""
-    impact_module.QUEUE_LANES = lanes
-    # Exactly `lanes` (the library would widen the queue of a large batch: `queue_lanes`).
+    # Exactly `lanes` (the library picks its own, `queue_lanes`, and widens a large batch's).
     impact_module.queue_lanes = lambda n: lanes if n > lanes else None
     config = impact_module.ImpactConfig(model=make_model("elastic-plastic"))
     solve = jax.jit(lambda p, v: impact_module._solve_batch(config, p, v))
