@@ -13,7 +13,9 @@ compiled once is read from disk by every later process on this machine.
   `jax.config.update("jax_compilation_cache_dir", ...)` before importing jaxdem), jaxdem leaves
   it as it is.
 
-Only XLA's compilation is cached; tracing and lowering still run in every process.
+JAX caches only XLA's compilation; tracing and lowering would still run in every process. For
+jaxdem's large kernels `jaxdem._traces` keeps the traced programs too, in a `jaxdem-traces`
+folder inside this one (`JAXDEM_TRACE_CACHE=off` switches that part off).
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ from ._impact import _solve as _solve_impact
 from ._materials import limestone
 from ._model import ContactModel, resolve_model
 from ._params import Params, check_params, check_velocity
+from ._traces import persistent_jit
 
 Array = jax.Array
 
@@ -87,7 +88,7 @@ QUANTITIES = (
 )
 
 
-@functools.partial(jax.jit, static_argnums=(0,))
+@functools.partial(persistent_jit, static_argnums=(0,), outputs=(Params,))
 def _sensitivity(config: ImpactConfig, params: Params, v0: Array):
     """Every quantity of `QUANTITIES` and its Jacobian (one forward-mode pass, 13 tangents)."""
 
@@ -266,7 +267,7 @@ class DampingFit(NamedTuple):
     reachable: Array
 
 
-@functools.partial(jax.jit, static_argnums=(0, 4))
+@functools.partial(persistent_jit, static_argnums=(0, 4))
 def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array, max_iter: int):
     r"""Solve $r(\alpha_d) = \ln e(\alpha_d) - \ln e^* = 0$ per lane by Newton's method, the
     derivative by forward mode through the Gear integration, safeguarded by bisection in the
@@ -450,7 +451,7 @@ class CurveFit(NamedTuple):
     converged: bool
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 6))
+@functools.partial(persistent_jit, static_argnums=(0, 1, 6))
 def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
     is_alpha = np.asarray([n == "alpha_d" for n in names])
 

@@ -37,6 +37,7 @@ from ._system import (  # noqa: F401
     reference_solve,
     setup,
 )
+from ._traces import persistent_jit
 
 Array = jax.Array
 
@@ -307,9 +308,10 @@ def _solve_batch_bwd(config, residuals, cotangents):
 _solve_batch_differentiable.defvjp(_solve_batch_fwd, _solve_batch_bwd)
 
 
-@functools.partial(jax.jit, static_argnums=(0,))
+@functools.partial(persistent_jit, static_argnums=(0,))
 def _impact_lanes(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    """The solve over 1-D lanes: the compiled program, one per configuration and lane count."""
+    """The solve over 1-D lanes: the compiled program, one per configuration and lane count
+    (its traced program kept on disk, `jaxdem._traces`)."""
     solve = functools.partial(
         _solve_differentiable if config.autodiff == "reverse" else _solve, config
     )
@@ -343,11 +345,12 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
     return outcome_from_arrays({k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()})
 
 
-@functools.partial(jax.jit, static_argnums=(0,))
+@functools.partial(persistent_jit, static_argnums=(0,), outputs=(Outcome, Trajectory))
 def _impact_one(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     """One impact of 0-d inputs: the one-lane solve and its `Outcome` in one compiled call
     (as three calls, padding, solve and unpacking, a small impact cost more in dispatch than
-    in solving)."""
+    in solving), its traced program kept on disk (`jaxdem._traces`: a new process, e.g. each
+    `jaxdem impact`, neither traces nor compiles it again)."""
     lane = functools.partial(jnp.reshape, shape=(1,))
     out = _impact_lanes(config, Params(*map(lane, params)), lane(v0))
     return outcome_from_arrays({k: o[0] for k, o in out.items()})

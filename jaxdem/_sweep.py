@@ -26,6 +26,7 @@ from ._impact import (
 from ._model import ContactModel
 from ._params import PARAM_NAMES, Params, check_params, check_velocity, scale_adhesion
 from ._tables import SweepTable
+from ._traces import persistent_jit
 
 Array = jax.Array
 
@@ -33,7 +34,7 @@ Array = jax.Array
 OUTCOME_COLUMNS = ("status", *OUTCOME_FIELDS, "energy_final", "n_steps")
 
 
-@functools.partial(jax.jit, static_argnames=("options",))
+@functools.partial(persistent_jit, static_argnums=(2,))
 def _outcome_arrays(params: Params, v0: Array, options: tuple) -> dict[str, Array]:
     """One batched impact (1-D lanes) as a dict of arrays; `options` are `impact`'s keywords."""
     out = impact(params, v0, **dict(options))

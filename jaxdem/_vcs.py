@@ -30,6 +30,7 @@ from ._params import (
     restitution_from_damping,
     scale_adhesion,
 )
+from ._traces import persistent_jit
 
 Array = jax.Array
 
@@ -251,7 +252,8 @@ def _vcs_kernel(
     return v_cs, b.lower, b.upper, b.status, b.transitions, b.valid
 
 
-_vcs_jit = jax.jit(_vcs_kernel, static_argnames=("options", "n_scan", "n_bisect"))
+#: The kernel on concrete inputs: jitted, its traced program kept on disk (`jaxdem._traces`).
+_vcs_jit = persistent_jit(_vcs_kernel, static_argnums=(3, 4, 5))
 
 
 def critical_sticking_velocity(

@@ -1,0 +1,163 @@
+"""Trace once per machine (`jaxdem._traces`): a kernel's traced program is kept on disk and read
+back by a new process, exactly the program `jax.jit` would trace, under a key that changes with
+everything the trace depends on; traced inputs (jit, vmap, grad) never use it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxdem
+from jaxdem import _traces
+from jaxdem._impact import ImpactConfig
+from jaxdem._traces import PersistentJit, stable_repr
+
+
+def _power(n, x, y):
+    """x**n + y, n static (a Python int): the exact value to check against."""
+    return {"value": x**n + y, "n": jnp.asarray(n)}
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(_traces, "trace_folder", lambda: tmp_path)
+    return tmp_path
+
+
+def _counted(fun: PersistentJit) -> list:
+    """Count `fun`'s exports (the traces it makes) in the returned list."""
+    calls: list = []
+    export = fun._export
+
+    def counting(*args):
+        calls.append(args)
+        return export(*args)
+
+    fun._export = counting
+    return calls
+
+
+def test_a_program_is_kept_on_disk_and_read_back_bit_for_bit(folder):
+    x = np.linspace(0.5, 2.0, 5)
+    y = jnp.asarray(np.arange(5.0))
+    first = PersistentJit(_power, static_argnums=(0,))
+    exports = _counted(first)
+    out = first(3, x, y)
+    np.testing.assert_allclose(out["value"], x**3 + np.arange(5.0), rtol=1e-15)
+    assert int(out["n"]) == 3 and len(exports) == 1 and len(list(folder.iterdir())) == 1
+    first(3, x + 1.0, y)  # other values, the same program: neither traced nor written again
+    assert len(exports) == 1 and len(list(folder.iterdir())) == 1
+
+    # A new process (a new function object): read from disk, not traced; the same numbers as
+    # the plain `jax.jit`, bit for bit.
+    second = PersistentJit(_power, static_argnums=(0,))
+    again = _counted(second)
+    plain = jax.jit(_power, static_argnums=0)(3, x, y)
+    np.testing.assert_array_equal(second(3, x, y)["value"], plain["value"])
+    assert again == []
+
+    # Everything in the key makes a new program: the static argument, a shape, a dtype.
+    second(2, x, y)
+    second(3, x[:4], y[:4])
+    second(3, x.astype(np.float32), y)
+    assert len(again) == 3 and len(list(folder.iterdir())) == 4
+    np.testing.assert_allclose(second(2, x, y)["value"], x**2 + np.arange(5.0), rtol=1e-15)
+
+
+def test_traced_inputs_take_the_plain_jit(folder):
+    """Under grad, vmap and jit the inputs are traced: the plain `jax.jit` runs (a program on
+    disk has no derivative), and nothing is written."""
+    fun = PersistentJit(_power, static_argnums=(0,))
+    x = jnp.asarray(1.5)
+    grad = jax.grad(lambda x: fun(3, x, 0.0 * x)["value"])(x)
+    assert float(grad) == pytest.approx(3 * 1.5**2, rel=1e-15)
+    xs = jnp.linspace(0.5, 2.0, 4)
+    np.testing.assert_allclose(jax.vmap(lambda x: fun(2, x, x)["value"])(xs), xs**2 + xs)
+    np.testing.assert_allclose(jax.jit(lambda x: fun(2, x, x)["value"])(xs), xs**2 + xs)
+    # A Python scalar is not an array: plain jit too.
+    assert float(fun(2, 3.0, 1.0)["value"]) == 10.0
+    assert list(folder.iterdir()) == []
+    with jax.disable_jit():
+        assert float(fun(2, np.asarray(3.0), np.asarray(1.0))["value"]) == 10.0
+    assert list(folder.iterdir()) == []
+
+
+def test_a_damaged_file_is_traced_and_written_again(folder):
+    x = np.asarray([1.0, 2.0])
+    PersistentJit(_power, static_argnums=(0,))(2, x, x)
+    (path,) = folder.iterdir()
+    path.write_bytes(b"not a program")
+    fun = PersistentJit(_power, static_argnums=(0,))
+    exports = _counted(fun)
+    np.testing.assert_array_equal(fun(2, x, x)["value"], x**2 + x)
+    assert len(exports) == 1 and path.read_bytes() != b"not a program"
+
+
+def test_the_environment_is_part_of_the_key(folder, monkeypatch):
+    """A change of jaxdem's files (or of JAX, or of a setting that changes tracing) names
+    another file: a stale program is never read."""
+    x = np.asarray([1.0, 2.0])
+    PersistentJit(_power, static_argnums=(0,))(2, x, x)
+    fingerprint = _traces.environment_fingerprint()
+    assert _traces._source_digest() in fingerprint and jax.__version__ in fingerprint
+    assert "jax_enable_x64=True" in fingerprint
+    monkeypatch.setattr(_traces, "environment_fingerprint", lambda: fingerprint + "edited")
+    fun = PersistentJit(_power, static_argnums=(0,))
+    exports = _counted(fun)
+    fun(2, x, x)
+    assert len(exports) == 1 and len(list(folder.iterdir())) == 2
+
+
+def test_folder_and_off_switch(monkeypatch):
+    compiled = jax.config.jax_compilation_cache_dir
+    assert str(_traces.trace_folder()) == f"{compiled}/{_traces.TRACES_FOLDER}"
+    monkeypatch.setenv("JAXDEM_TRACE_CACHE", "off")
+    assert _traces.trace_folder() is None
+
+
+def test_only_plain_data_is_keyed():
+    """Static arguments name their program by their value, and only where that value means the
+    same in every process: jaxdem's models and configurations, numbers, strings, tuples."""
+    model = jaxdem.ContactModel.named("elastic-plastic")
+    same = jaxdem.ContactModel.named("elastic-plastic")
+    other = jaxdem.ContactModel.named("elastic-plastic", yield_law="printed")
+    assert stable_repr(model) == stable_repr(same) is not None
+    assert stable_repr(model) != stable_repr(other)
+    config = ImpactConfig(model=model, steps_per_contact=50)
+    assert stable_repr(config) != stable_repr(dataclasses.replace(config, steps_per_contact=51))
+    assert stable_repr((("model", model), ("n", 3), ("rtol", 1e-3))) is not None
+    assert stable_repr(1) != stable_repr(1.0) != stable_repr(True)
+
+    @dataclasses.dataclass(frozen=True)
+    class Theirs:  # a user's class: its source is not part of the key
+        a: float = 1.0
+
+    assert stable_repr(Theirs()) is None
+    assert stable_repr((1, lambda x: x)) is None
+    assert stable_repr({"f": np.sin}) is None
+
+
+def test_an_impact_read_back_from_disk_is_the_traced_one(monkeypatch):
+    """`jaxdem.impact` of one impact runs the program kept on disk: a new function object (as
+    in a new process) reads it back instead of tracing, and gives the traced program's outcome
+    bit for bit — without adhesion, the exact Hertz–Tsuji restitution."""
+    from jaxdem import _impact
+
+    p = jaxdem.limestone(adhesion_force=0.0)
+    traced = jaxdem.impact(p, 1.0, "elastic")
+    exact = float(jaxdem.restitution_from_damping(p.alpha_d))
+    assert float(traced.restitution) == pytest.approx(exact, rel=1e-6)
+
+    one = _impact._impact_one
+    fresh = PersistentJit(one._fun, static_argnums=(0,), outputs=one._outputs)
+    exports = _counted(fresh)
+    monkeypatch.setattr(_impact, "_impact_one", fresh)
+    read_back = jaxdem.impact(p, 1.0, "elastic")
+    (program,) = fresh._programs.values()
+    assert exports == [] and program is not None  # read from disk, not traced
+    for name in ("restitution", "max_overlap", "contact_time", "energy_damping", "n_steps"):
+        np.testing.assert_array_equal(getattr(read_back, name), getattr(traced, name), err_msg=name)
