@@ -1,0 +1,88 @@
+"""Benchmark (not a test): a new process's call, with the caches warm, traces kept or not.
+
+    python scripts/bench_warm_start.py               # 3 rounds
+    python scripts/bench_warm_start.py --rounds 5
+
+Each task runs in a fresh Python process, as a user's second command does: a lone
+`jaxdem impact`, a `jaxdem calibrate`, and the Fig. 5 data set (`scripts/fig5.py`, 2 models ×
+4 α_d × 64 radii). All share one compilation-cache folder (a temporary one, filled by a first,
+untimed run of each setting), so XLA never compiles in a timed run; what differs is whether the
+traced programs are kept on disk too (`jaxdem._traces`, `JAXDEM_TRACE_CACHE=off` for "traced").
+`import jax` alone, the floor of any jaxdem command, is timed in the same rounds. Settings
+alternate within each round: the machine is shared and noisy, so compare within a round.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+CLI = [sys.executable, "-c", "from jaxdem._cli import main; main()"]  # the `jaxdem` command
+TASKS = {
+    "import jax": [sys.executable, "-c", "import jax"],
+    "jaxdem impact": [*CLI, "impact", "--v0", "{v0}"],
+    "jaxdem calibrate": [*CLI, "calibrate", "--target-restitution", "{e}"],
+    "Fig. 5 data": [
+        sys.executable,
+        str(ROOT / "scripts" / "fig5.py"),
+        "--out",
+        "{out}",
+        "--data",
+        "",
+    ],
+}
+
+
+def run(task: str, cache: str, traces: bool, k: int, out: str) -> float:
+    env = {**os.environ, "JAXDEM_CACHE_DIR": cache}
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    if not traces:
+        env["JAXDEM_TRACE_CACHE"] = "off"
+    # Other values each time (a new impact velocity, a new target): the same programs.
+    args = [a.format(v0=0.6 + 0.1 * k, e=0.30 + 0.01 * k, out=out) for a in TASKS[task]]
+    t = time.perf_counter()
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, cwd=out.rsplit("/", 1)[0])
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise SystemExit(f"{task}: {proc.stderr}")
+    return wall
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        cache, out = str(pathlib.Path(tmp) / "cache"), str(pathlib.Path(tmp) / "fig5.png")
+        for task in TASKS:  # fill both caches (untimed)
+            for traces in (False, True):
+                run(task, cache, traces, 0, out)
+        times: dict[tuple[str, bool], list[float]] = {}
+        for r in range(args.rounds):
+            for task in TASKS:
+                for traces in (False, True) if r % 2 == 0 else (True, False):
+                    if task == "import jax" and not traces:
+                        continue
+                    wall = run(task, cache, traces, r + 1, out)
+                    times.setdefault((task, traces), []).append(wall)
+    print(f"wall s of a new process, caches warm, {args.rounds} rounds (min-max)")
+    print("| task | traced in the process | traces read from disk |")
+    print("|---|---|---|")
+
+    def span(xs: list[float]) -> str:
+        return f"{min(xs):.2f}-{max(xs):.2f}"
+
+    for task in TASKS:
+        off = span(times[(task, False)]) if (task, False) in times else "-"
+        print(f"| {task} | {off} | {span(times[(task, True)])} |")
+
+
+if __name__ == "__main__":
+    main()
