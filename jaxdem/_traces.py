@@ -146,7 +146,15 @@ def stable_repr(value: Any) -> str | None:
 
 @functools.cache
 def _several_devices() -> bool:
-    return jax.device_count() > 1
+    """Whether an array may live elsewhere than where an exported program runs: several
+    devices, or an accelerator beside the host's CPU (a program is exported for the default
+    backend)."""
+    return jax.device_count() > 1 or jax.default_backend() != "cpu"
+
+
+def _on_default_backend(x: jax.Array) -> bool:
+    devices = x.sharding.device_set
+    return len(devices) == 1 and next(iter(devices)).platform == jax.default_backend()
 
 
 def _signature(leaves: list) -> tuple | None:
@@ -165,8 +173,8 @@ def _signature(leaves: list) -> tuple | None:
             )
         if kinds[cls] is None:
             return None
-    if _several_devices() and any(
-        len(x.sharding.device_set) != 1 for x in leaves if kinds[type(x)] == _JAX
+    if _several_devices() and not all(
+        _on_default_backend(x) for x in leaves if kinds[type(x)] == _JAX
     ):
         return None
     signature = []

@@ -161,3 +161,35 @@ def test_an_impact_read_back_from_disk_is_the_traced_one(monkeypatch):
     assert exports == [] and program is not None  # read from disk, not traced
     for name in ("restitution", "max_overlap", "contact_time", "energy_damping", "n_steps"):
         np.testing.assert_array_equal(getattr(read_back, name), getattr(traced, name), err_msg=name)
+
+
+_DEVICES = """
+import os, pathlib, sys
+os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+import jax, jax.numpy as jnp, numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jaxdem import _traces
+folder = pathlib.Path(sys.argv[1])
+_traces.trace_folder = lambda: folder
+fun = _traces.PersistentJit(lambda n, x: x**n, static_argnums=(0,))
+x = np.arange(4.0)
+split = jax.device_put(x, NamedSharding(Mesh(np.array(jax.devices()), ("b",)), PartitionSpec("b")))
+assert len(split.sharding.device_set) == 2
+np.testing.assert_array_equal(fun(2, split), x**2)
+print(len(list(folder.iterdir())), end=" ")
+np.testing.assert_array_equal(fun(2, jax.device_put(x, jax.devices()[1])), x**2)
+print(len(list(folder.iterdir())))
+"""
+
+
+def test_only_inputs_on_one_device_are_kept(tmp_path):
+    """With two devices, a batch split over both runs the plain jit (the program on disk is for
+    one device) and writes nothing; a batch on one device reads or writes its program."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _DEVICES, str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["0", "1"]
