@@ -38,6 +38,8 @@ import importlib.metadata
 import inspect
 import os
 import pathlib
+import tempfile
+import threading
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -59,7 +61,12 @@ _SAME_JAXLIB_CALLS = (
     "lapack_dormqr_ffi",
     "lapack_cunmqr_ffi",
     "lapack_zunmqr_ffi",
+    "cusolver_ormqr_ffi",
+    "hipsolver_ormqr_ffi",
 )
+
+#: The libraries whose code a jaxdem trace runs (their versions are part of the key).
+_LIBRARIES = ("jax", "jaxlib", "numpy", "diffrax", "equinox", "lineax", "optimistix", "optax")
 
 #: JAX settings that change what a trace produces.
 _TRACE_SETTINGS = (
@@ -77,7 +84,9 @@ def trace_folder() -> pathlib.Path | None:
     if os.environ.get("JAXDEM_TRACE_CACHE", "").lower() in _OFF:
         return None
     compiled = jax.config.jax_compilation_cache_dir
-    return pathlib.Path(compiled) / TRACES_FOLDER if compiled else None
+    if not compiled or "://" in compiled:  # none, or a remote cache (gs://...): no local folder
+        return None
+    return pathlib.Path(compiled) / TRACES_FOLDER
 
 
 @functools.cache
@@ -100,14 +109,20 @@ def _versions() -> str:
         except importlib.metadata.PackageNotFoundError:
             return "-"
 
-    return ",".join(f"{n}={version(n)}" for n in ("jax", "jaxlib", "numpy", "diffrax", "equinox"))
+    return ",".join(f"{n}={version(n)}" for n in _LIBRARIES)
 
 
 def environment_fingerprint() -> str:
     """What a traced program depends on besides its own key: jaxdem's files, the libraries'
     versions, the backend and the JAX settings that change tracing (`_TRACE_SETTINGS`)."""
-    settings = ",".join(f"{s}={getattr(jax.config, s, None)!r}" for s in _TRACE_SETTINGS)
-    return f"{_source_digest()};{_versions()};{jax.default_backend()};{settings}"
+    from jax import export
+
+    settings = ",".join(f"{s}={v!r}" for s, v in zip(_TRACE_SETTINGS, _settings(), strict=True))
+    return f"{_source_digest()};{_versions()};{export.default_export_platform()};{settings}"
+
+
+def _settings() -> tuple:
+    return tuple(getattr(jax.config, s, None) for s in _TRACE_SETTINGS)
 
 
 def stable_repr(value: Any) -> str | None:
@@ -117,7 +132,7 @@ def stable_repr(value: Any) -> str | None:
     if value is None or isinstance(value, bool | int | float | str | bytes):
         return f"{type(value).__name__}:{value!r}"
     if isinstance(value, enum.Enum):
-        return f"{type(value).__qualname__}.{value.name}"
+        return f"{type(value).__module__}.{type(value).__qualname__}.{value.name}"
     if isinstance(value, np.dtype):
         return f"dtype:{value.str}"
     if isinstance(value, dict):
@@ -152,6 +167,15 @@ def _several_devices() -> bool:
     return jax.device_count() > 1 or jax.default_backend() != "cpu"
 
 
+def _default_device_elsewhere() -> bool:
+    """`jax.default_device(...)` set to a device of another backend than the default one."""
+    device = jax.config.jax_default_device
+    if device is None:
+        return False
+    platform = device if isinstance(device, str) else device.platform
+    return platform != jax.default_backend()
+
+
 def _on_default_backend(x: jax.Array) -> bool:
     devices = x.sharding.device_set
     return len(devices) == 1 and next(iter(devices)).platform == jax.default_backend()
@@ -173,8 +197,9 @@ def _signature(leaves: list) -> tuple | None:
             )
         if kinds[cls] is None:
             return None
-    if _several_devices() and not all(
-        _on_default_backend(x) for x in leaves if kinds[type(x)] == _JAX
+    if _several_devices() and (
+        _default_device_elsewhere()
+        or not all(_on_default_backend(x) for x in leaves if kinds[type(x)] == _JAX)
     ):
         return None
     signature = []
@@ -194,7 +219,8 @@ _KINDS: dict[type, int | None] = {}
 
 class PersistentJit:
     """`jax.jit(fun, static_argnums=...)` whose traced programs persist on disk (module
-    docstring). Call it as the jitted function, static arguments positional."""
+    docstring). Call it as the jitted function, every argument positional (keywords, or a
+    different number of arguments, take the plain `jax.jit`)."""
 
     def __init__(
         self,
@@ -204,52 +230,72 @@ class PersistentJit:
     ):
         self._fun = fun
         self._outputs = outputs  # named tuples in the outputs' tree, serialized by name
-        self._static = tuple(sorted(static_argnums))
+        self._n_args = len(inspect.signature(fun).parameters)
+        self._static = tuple(sorted(i % self._n_args for i in static_argnums))
         self._jit = jax.jit(fun, static_argnums=self._static)
-        self._n_args = len(inspect.signature(fun).parameters)  # all positional, no defaults
         self._dynamic = [i for i in range(self._n_args) if i not in self._static]
         self._programs: dict[Any, Callable[..., Any] | None] = {}
+        self._failures: dict[Any, Exception] = {}
+        self._lock = threading.Lock()
         self._name = f"{fun.__module__}.{fun.__qualname__}"
         functools.update_wrapper(self, fun)
 
-    def __call__(self, *args: Any) -> Any:
-        if len(args) != self._n_args or jax.config.jax_disable_jit:
-            return self._jit(*args)
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if kwargs or len(args) != self._n_args or jax.config.jax_disable_jit:
+            return self._jit(*args, **kwargs)
         static = tuple([args[i] for i in self._static])
         leaves, tree = jax.tree.flatten([args[i] for i in self._dynamic])
         signature = _signature(leaves)
         if signature is None:
             return self._jit(*args)
-        key = (static, tree, signature, jax.config.jax_enable_x64)
+        # As `jax.jit`'s own key: the static values and their types (2, 2.0 and True are
+        # equal), the inputs, and the settings that change a trace (x64 among them).
+        key = (static, tuple(map(type, static)), tree, signature, _settings())
         program = self._programs.get(key, False)
         if program is False:
-            program = self._programs[key] = self._program(static, tree, signature)
-        return self._jit(*args) if program is None else program(*leaves)
+            with self._lock:  # one export per key, also with threads (Fig. 5's two models)
+                program = self._programs.get(key, False)
+                if program is False:
+                    program = self._programs[key] = self._program(key, static, tree, signature)
+        if program is not None:
+            return program(*leaves)
+        out = self._jit(*args)
+        error = self._failures.pop(key, None)
+        if error is not None:  # the plain jit worked: the failure was the export's own
+            warnings.warn(
+                f"jaxdem: the traced program of {self._name} is not kept on disk "
+                f"({type(error).__name__}: {error}); it is traced in every process",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return out
 
     def _cache_size(self) -> int:
         """The number of programs this function holds: traced by `jax.jit`, or kept on disk and
         read back (as `jax.jit`'s `_cache_size`)."""
         return self._jit._cache_size() + sum(p is not None for p in self._programs.values())
 
-    def _program(self, static: tuple, tree: Any, signature: tuple) -> Callable[..., Any] | None:
+    def _program(
+        self, key: Any, static: tuple, tree: Any, signature: tuple
+    ) -> Callable[..., Any] | None:
         """The jitted call of the exported program for this key, read from disk or exported
-        and written there; None where it cannot be kept on disk."""
-        avals = [
-            jax.core.ShapedArray(shape, jax.dtypes.canonicalize_dtype(dtype), weak_type=weak)
-            for shape, dtype, weak in signature
-        ]
+        and written there (and read back: this process runs what every later one reads);
+        None where it cannot be kept on disk."""
         folder = trace_folder()
         text = stable_repr(static)
         if folder is None or text is None:
             return None
-        key = ";".join(
-            [environment_fingerprint(), self._name, text, str(tree)]
-            + [f"{a.str_short()}:{a.weak_type}" for a in avals]
-        )
-        path = (
-            folder
-            / f"{self._fun.__name__.strip('_')}-{hashlib.sha256(key.encode()).hexdigest()[:40]}"
-        )
+        avals = [
+            jax.core.ShapedArray(shape, jax.dtypes.canonicalize_dtype(dtype), weak_type=weak)
+            for shape, dtype, weak in signature
+        ]
+        digest = hashlib.sha256(
+            ";".join(
+                [environment_fingerprint(), self._name, text, str(tree)]
+                + [f"{a.str_short()}:{a.weak_type}" for a in avals]
+            ).encode()
+        ).hexdigest()
+        path = folder / f"{self._fun.__name__.strip('_')}-{digest[:40]}"
         from jax import export
 
         for cls in self._outputs:
@@ -260,33 +306,30 @@ class PersistentJit:
                 exported = export.deserialize(bytearray(path.read_bytes()))
             except Exception:  # a damaged or foreign file: traced and written again below
                 exported = None
+            if exported is not None and [(a.shape, a.dtype) for a in exported.in_avals] != [
+                (a.shape, a.dtype) for a in avals
+            ]:
+                exported = None  # not this key's program (a hash collision, a foreign file)
         if exported is None:
             try:
-                exported = self._export(static, tree, avals)
-                _write(path, exported.serialize())
-            except Exception as error:  # e.g. no `flatbuffers`, a read-only folder
-                warnings.warn(
-                    f"jaxdem: the traced program of {self._name} is not kept on disk "
-                    f"({type(error).__name__}: {error}); it is traced in every process",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
+                data = self._export(static, tree, avals).serialize()
+                _write(path, data)
+                exported = export.deserialize(data)
+            except Exception as error:  # e.g. a kernel export refuses, a read-only folder
+                self._failures[key] = error  # reported once the plain jit has worked
                 return None
         return jax.jit(exported.call)
 
-    def _export(self, static: tuple, tree: Any, avals: tuple) -> Any:
+    def _export(self, static: tuple, tree: Any, avals: list) -> Any:
+        """Trace and lower `fun` with these static values for these inputs (`jax.export`)."""
         from jax import export
 
         positions = self._static
 
         def flat(*leaves):
-            dynamic = jax.tree.unflatten(tree, leaves)  # the list of non-static arguments
             fixed = dict(zip(positions, static, strict=True))
-            rest = iter(dynamic)
-            args = [
-                fixed[i] if i in fixed else next(rest) for i in range(len(fixed) + len(dynamic))
-            ]
-            return self._fun(*args)
+            rest = iter(jax.tree.unflatten(tree, leaves))  # the non-static arguments, in order
+            return self._fun(*[fixed[i] if i in fixed else next(rest) for i in range(self._n_args)])
 
         specs = [jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type) for a in avals]
         checks = [export.DisabledSafetyCheck.custom_call(t) for t in _SAME_JAXLIB_CALLS]
@@ -324,7 +367,14 @@ def _register_namedtuple(cls: type) -> None:
 
 
 def _write(path: pathlib.Path, data: bytes | bytearray) -> None:
+    """Write `data` to `path` by a temporary file of its own and a rename (atomic: a reader
+    never sees half a file, two writers never share a temporary name)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(bytes(data))
-    os.replace(tmp, path)
+    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as f:
+            f.write(bytes(data))
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise

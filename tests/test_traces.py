@@ -5,6 +5,7 @@ everything the trace depends on; traced inputs (jit, vmap, grad) never use it.""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -141,26 +142,69 @@ def test_only_plain_data_is_keyed():
     assert stable_repr({"f": np.sin}) is None
 
 
-def test_an_impact_read_back_from_disk_is_the_traced_one(monkeypatch):
-    """`jaxdem.impact` of one impact runs the program kept on disk: a new function object (as
-    in a new process) reads it back instead of tracing, and gives the traced program's outcome
-    bit for bit — without adhesion, the exact Hertz–Tsuji restitution."""
+def test_an_impact_read_back_from_disk_is_the_traced_one(folder, monkeypatch):
+    """`jaxdem.impact` of one impact runs the program kept on disk: the first function object
+    traces and writes it, a second one (as a new process) reads it back instead of tracing and
+    gives the same outcome bit for bit — without adhesion, the exact Hertz–Tsuji restitution."""
     from jaxdem import _impact
 
-    p = jaxdem.limestone(adhesion_force=0.0)
-    traced = jaxdem.impact(p, 1.0, "elastic")
-    exact = float(jaxdem.restitution_from_damping(p.alpha_d))
-    assert float(traced.restitution) == pytest.approx(exact, rel=1e-6)
-
     one = _impact._impact_one
-    fresh = PersistentJit(one._fun, static_argnums=(0,), outputs=one._outputs)
-    exports = _counted(fresh)
-    monkeypatch.setattr(_impact, "_impact_one", fresh)
-    read_back = jaxdem.impact(p, 1.0, "elastic")
-    (program,) = fresh._programs.values()
-    assert exports == [] and program is not None  # read from disk, not traced
+    p = jaxdem.limestone(adhesion_force=0.0)
+    outcomes, exports = [], []
+    for _ in range(2):
+        fresh = PersistentJit(one._fun, static_argnums=(0,), outputs=one._outputs)
+        exports.append(_counted(fresh))
+        monkeypatch.setattr(_impact, "_impact_one", fresh)
+        outcomes.append(jaxdem.impact(p, 1.0, "elastic"))
+        (program,) = fresh._programs.values()
+        assert program is not None
+    assert [len(e) for e in exports] == [1, 0]  # traced once, then read from disk
+    traced, read_back = outcomes
+    exact = float(jaxdem.restitution_from_damping(p.alpha_d))
+    assert float(read_back.restitution) == pytest.approx(exact, rel=1e-6)
     for name in ("restitution", "max_overlap", "contact_time", "energy_damping", "n_steps"):
         np.testing.assert_array_equal(getattr(read_back, name), getattr(traced, name), err_msg=name)
+
+
+def _interleaved(a, n, b, m):
+    """Static n and m between the arrays: a**n - m*b."""
+    return a**n - m * b
+
+
+def test_static_arguments_between_the_arrays_and_the_key_in_memory(folder):
+    fun = PersistentJit(_interleaved, static_argnums=(1, 3))
+    exports = _counted(fun)
+    a, b = np.asarray([2.0, 3.0]), np.asarray([1.0, 5.0])
+    np.testing.assert_array_equal(fun(a, 3, b, 2), a**3 - 2 * b)
+    np.testing.assert_array_equal(fun(a, 2, b, 3), a**2 - 3 * b)
+    # 2 and 2.0 are equal values of different types: two programs, as for `jax.jit`.
+    np.testing.assert_array_equal(fun(a, 2, b, 3.0), a**2 - 3.0 * b)
+    assert len(exports) == 3
+    # A setting that changes a trace is part of the key in memory too.
+    with jax.default_matmul_precision("highest"):
+        fun(a, 3, b, 2)
+    assert len(exports) == 4 and len(list(folder.iterdir())) == 4
+
+
+def test_an_export_failure_is_reported_and_a_real_error_is_not_hidden(folder, monkeypatch):
+    fun = PersistentJit(_power, static_argnums=(0,))
+
+    def refuse(*args):
+        raise ValueError("cannot export this")
+
+    monkeypatch.setattr(fun, "_export", refuse)
+    x = np.asarray([1.0, 2.0])
+    with pytest.warns(RuntimeWarning, match="not kept on disk.*cannot export this"):
+        out = fun(2, x, x)
+    np.testing.assert_array_equal(out["value"], x**2 + x)  # the plain jit's answer
+
+    def broken(n, x):
+        return x[:, None] @ x[:, None]  # a shape error while tracing: the user's error
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no "not kept on disk" warning on top of it
+        with pytest.raises(TypeError):
+            PersistentJit(broken, static_argnums=(0,))(2, x)
 
 
 _DEVICES = """
