@@ -9,18 +9,19 @@ program: the first time a configuration is called with concrete inputs it is exp
 folder; every later process reads it back instead of tracing (milliseconds), and XLA's cache
 then supplies the compiled code.
 
-- **Key:** the function, its static arguments, the inputs' tree, shapes, dtypes and weak
-  types, and the environment (`environment_fingerprint`: a digest of jaxdem's own files, the
-  versions of JAX, jaxlib, numpy, diffrax and equinox, x64 mode, the backend, the JAX settings
-  that change tracing). Any edit of jaxdem's source is a new key: a stale program is never
-  read.
+- **Key:** the function, its static arguments (and their types), the inputs' tree, shapes,
+  dtypes and weak types, and the environment (`environment_fingerprint`: a digest of jaxdem's
+  own files, the versions of JAX, jaxlib, numpy, diffrax, equinox, lineax, optimistix and
+  optax, the export platform, the JAX settings that change tracing, x64 among them). Any edit
+  of jaxdem's source is a new key: a stale program is never read.
 - **Only plain data is keyed:** static arguments must be numbers, strings, tuples, dicts,
   enums or jaxdem's own dataclasses and named tuples (its contact models, `ImpactConfig`).
   Anything else (a user's model class, a function) is jitted as usual, not kept on disk.
-- **Only concrete inputs on one device:** under `jit`, `vmap`, `grad` (traced inputs), under
-  `jax.disable_jit()`, or with inputs sharded over several devices the call is plain `jax.jit`;
-  a program kept on disk has no derivative rules, and it never needs them: a derivative
-  always traces.
+- **Only concrete inputs on one device of the default backend, passed positionally:** under
+  `jit`, `vmap`, `grad` (traced inputs), under `jax.disable_jit()`, with inputs sharded over
+  several devices or on another backend, or with keyword arguments the call is plain
+  `jax.jit`; a program kept on disk has no derivative rules, and it never needs them: a
+  derivative always traces.
 - **Off:** `JAXDEM_TRACE_CACHE=off` (or `0`, `false`, `no`); with the compilation cache off
   (`JAXDEM_COMPILATION_CACHE=off`, no folder) there is no trace cache either.
 
