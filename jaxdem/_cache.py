@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import tempfile
 
 _OFF = {"0", "off", "false", "no"}
 
@@ -59,3 +60,21 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> pathlib.P
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
     return folder
+
+
+def write_atomic(path: str | os.PathLike, data: bytes | bytearray) -> None:
+    """Write `data` to `path` through a temporary file of its own in the same folder, synced,
+    then renamed over `path`: a reader never sees half a file (a killed process leaves the old
+    file or none), and two writers never share a temporary name. Used for checkpoints
+    (`jaxdem._chunks`) and traced programs (`jaxdem._traces`)."""
+    path = pathlib.Path(path)
+    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as f:
+            f.write(bytes(data))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise

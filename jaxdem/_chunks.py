@@ -33,6 +33,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._cache import write_atomic
+
 Array = jax.Array
 
 #: Batch axis name of the device mesh.
@@ -167,7 +169,7 @@ class Checkpoint:
                     "run (other inputs, settings or chunk size); remove it or choose another"
                 )
         else:
-            _write_atomic(manifest, json.dumps(mine, indent=1).encode())
+            write_atomic(manifest, json.dumps(mine, indent=1).encode())
 
     def path(self, index: int) -> pathlib.Path:
         return self.folder / f"chunk_{index:05d}.npz"
@@ -187,22 +189,13 @@ class Checkpoint:
 
         buffer = io.BytesIO()
         np.savez(buffer, **arrays)
-        _write_atomic(self.path(index), buffer.getvalue())
+        write_atomic(self.path(index), buffer.getvalue())
 
     def remove(self) -> None:
         """Delete the folder once the run's results are written."""
         import shutil
 
         shutil.rmtree(self.folder, ignore_errors=True)
-
-
-def _write_atomic(path: pathlib.Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def run_chunks(

@@ -39,7 +39,6 @@ import importlib.metadata
 import inspect
 import os
 import pathlib
-import tempfile
 import threading
 import warnings
 from collections.abc import Callable
@@ -48,7 +47,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from ._cache import _OFF
+from ._cache import _OFF, write_atomic
 
 #: The folder, inside the compilation-cache folder, that holds the traced programs.
 TRACES_FOLDER = "jaxdem-traces"
@@ -314,7 +313,8 @@ class PersistentJit:
         if exported is None:
             try:
                 data = self._export(static, tree, avals).serialize()
-                _write(path, data)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(path, data)
                 exported = export.deserialize(data)
             except Exception as error:  # e.g. a kernel export refuses, a read-only folder
                 self._failures[key] = error  # reported once the plain jit has worked
@@ -365,17 +365,3 @@ def _register_namedtuple(cls: type) -> None:
         except ValueError:  # registered already (by another thread, or by the user)
             pass
         _REGISTERED.add(cls)
-
-
-def _write(path: pathlib.Path, data: bytes | bytearray) -> None:
-    """Write `data` to `path` by a temporary file of its own and a rename (atomic: a reader
-    never sees half a file, two writers never share a temporary name)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as f:
-            f.write(bytes(data))
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise

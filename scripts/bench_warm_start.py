@@ -48,7 +48,9 @@ def run(task: str, cache: str, traces: bool, k: int, out: str) -> float:
     # Other values each time (a new impact velocity, a new target): the same programs.
     args = [a.format(v0=0.6 + 0.1 * k, e=0.30 + 0.01 * k, out=out) for a in TASKS[task]]
     t = time.perf_counter()
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, cwd=out.rsplit("/", 1)[0])
+    proc = subprocess.run(
+        args, env=env, capture_output=True, text=True, cwd=pathlib.Path(out).parent
+    )
     wall = time.perf_counter() - t
     if proc.returncode != 0:
         raise SystemExit(f"{task}: {proc.stderr}")
