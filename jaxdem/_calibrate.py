@@ -5,12 +5,12 @@ $e(v_0)$) is given, the damping factor $\alpha_d$ (and possibly $F_{h0}$, $p_f$,
 Derivatives are taken *through* the jitted Gear integration. One coefficient is one equation in
 one unknown: `calibrate_damping` solves $e(\alpha_d) = e^*$ by a bracketed Newton iteration
 (after checking that the target is reachable at all). A curve is a least-squares problem:
-`fit_restitution_curve` minimises it by L-BFGS (`optax.lbfgs`, zoom line search).
+`fit_restitution_curve` solves it by Levenberg–Marquardt (`optimistix.LevenbergMarquardt`).
 
-The residuals $r_i(u) = e(v_{0,i}; p(u)) - e_i$ are differentiated in forward mode (one tangent
-per fitted parameter; `impact(..., autodiff="forward")`) and handed to optax through a
-`custom_vjp`, so a gradient costs $k+1$ solves for $k$ fitted parameters, and the Jacobian $J$
-that the Gauss–Newton uncertainty estimate needs comes for free:
+The residuals $r_i(u) = w_i(e(v_{0,i}; p(u)) - e_i)$ are differentiated in forward mode (one
+tangent per fitted parameter; `impact(..., autodiff="forward")`), so an iteration costs one
+batched solve with $k$ tangents for $k$ fitted parameters, and the Jacobian $J$ that the
+Gauss–Newton uncertainty estimate needs is the one the last iteration used:
 $\mathrm{cov}(p) \approx s^2 (J^\top J)^{-1}$, $s^2 = \sum r_i^2/(n-k)$.
 
 Positive parameters are fitted in log form ($p = p_0 e^{u}$, $u$ starts at 0 for $\alpha_d$ at
@@ -138,7 +138,7 @@ def sensitivities(
 
 
 # ----------------------------------------------------------------------------------------------
-# Least squares by optax L-BFGS with forward-mode residual Jacobians.
+# Settings of the fits.
 
 
 #: Gear steps per contact time in the fits: the error on e is ~1e-8 there (docs/model.md §5 check),
@@ -163,81 +163,6 @@ def _log_restitution(e: Array) -> Array:
     """ln e, nearly linear in alpha_d (ln e = -pi a / sqrt(5 - a^2) without adhesion): the
     residual that makes the 1-D fit well conditioned. A stuck impact (e = 0) maps to ln 1e-6."""
     return jnp.log(jnp.maximum(e, 1e-6))
-
-
-class _Fit(NamedTuple):
-    u: Array
-    loss: Array
-    history: Array
-    iterations: Array
-
-
-def _with_forward_jacobian(fun):
-    """`fun(u, data) -> (r, aux)` as `(residual, jacobian)`: `residual(u, data) -> r`, whose
-    reverse-mode derivative in `u` is taken in forward mode (`jacfwd`, one tangent per fitted
-    parameter), so that optax's line search can `value_and_grad` through the Gear while-loop
-    (which has no reverse mode of its own); and the jitted `jacobian(u, data) -> (dr/du, aux)`
-    it uses, for the caller's final Jacobian and values at no extra trace."""
-
-    # Jitted once here, so that the several places where optax evaluates the loss and its
-    # gradient (the iteration and its line search) share one trace of each: JAX caches a
-    # jitted function's trace, if `fun` closes over no traced value; a plain function is
-    # traced and differentiated again at every call site (the curve fit's trace: 18-20 s
-    # before, 15-16 s after).
-    value = jax.jit(lambda u, data: fun(u, data)[0])
-    jacobian = jax.jit(jax.jacfwd(fun, has_aux=True))
-
-    @jax.custom_vjp
-    def residual(u, data):
-        return value(u, data)
-
-    def fwd(u, data):
-        return value(u, data), (u, data)
-
-    def bwd(res, g):
-        u, data = res
-        jac, _ = jacobian(u, data)
-        return jnp.tensordot(g, jac, axes=g.ndim), jax.tree.map(jnp.zeros_like, data)
-
-    residual.defvjp(fwd, bwd)
-    return residual, jacobian
-
-
-def _lbfgs(residual, u0: Array, data: Any, max_iter: int, tol: float) -> tuple[_Fit, Any]:
-    """Minimise $\tfrac12|r(u)|^2$ by `optax.lbfgs` (zoom line search), stopping when the loss
-    falls below `tol` or after `max_iter` iterations; `residual(u, data) -> (r, aux)`. Returns
-    the fit and the jitted `jacobian(u, data) -> (dr/du, aux)` (`_with_forward_jacobian`)."""
-    import optax  # imported when a fit runs: `import jaxdem` stays quick
-
-    residual, jacobian = _with_forward_jacobian(residual)
-
-    def loss(u):
-        r = residual(u, data)
-        return 0.5 * jnp.sum(r**2)
-
-    opt = optax.lbfgs()
-    value_and_grad = optax.value_and_grad_from_state(loss)
-
-    def cond(c):
-        u, state, i, hist = c
-        last = hist[jnp.maximum(i - 1, 0)]
-        before = hist[jnp.maximum(i - 2, 0)]
-        # Stop on a loss below `tol`, or once an iteration no longer lowers it by 1e-10 of itself.
-        stalled = (i >= 2) & (before - last <= 1e-10 * last)
-        return (i < max_iter) & (last > tol) & ~stalled
-
-    def body(c):
-        u, state, i, hist = c
-        value, grad = value_and_grad(u, state=state)
-        updates, state = opt.update(grad, state, u, value=value, grad=grad, value_fn=loss)
-        u = optax.apply_updates(u, updates)
-        return u, state, i + 1, hist.at[i].set(value)
-
-    hist0 = jnp.full((max_iter,), jnp.inf, u0.dtype)
-    u, state, n, hist = lax.while_loop(cond, body, (u0, opt.init(u0), jnp.asarray(0), hist0))
-    final = loss(u)
-    hist = jnp.where(jnp.arange(max_iter) < n, hist, final)
-    return _Fit(u, final, hist, n), jacobian
 
 
 # ----------------------------------------------------------------------------------------------
@@ -350,7 +275,7 @@ def calibrate_damping(
     $\partial e/\partial\alpha_d$ taken through the Gear integration (forward mode),
     safeguarded by bisection in the bracket $[0,$ `ALPHA_MAX`$]$ that the reachability check
     guarantees: one equation in one unknown, so a root-finder, not a least-squares optimiser
-    (`fit_restitution_curve` fits several parameters with optax). `target` may be an array:
+    (`fit_restitution_curve` fits several parameters by least squares). `target` may be an array:
     every target is fitted in one
     vmapped call (so may `v0`, broadcast against it). `params` defaults to `jaxdem.limestone()`
     (its `alpha_d` is ignored). Without adhesion the answer is the exact
@@ -429,11 +354,12 @@ class CurveFit(NamedTuple):
     - `std`: 1-sigma uncertainties from the Gauss–Newton covariance $s^2(J^\\top J)^{-1}$,
       $s^2 = \\sum r^2/(n-k)$ (or `sigma^2` if the data's error is given);
     - `covariance` of the fitted values; `jacobian` $\\partial e_i/\\partial p_j$;
-    - `loss`, `history` (loss per L-BFGS iteration), `iterations`, `restitution` (fitted curve),
-      `status` of each impact at the fit;
-    - `correlation` of the fitted values; `converged`: L-BFGS stopped on its criterion (the
-      loss no longer falls) before `max_iter`, with every fitted impact detached and a finite,
-      positive-definite covariance.
+    - `loss`, `history` (the loss of every iterate, the start first), `iterations`,
+      `restitution` (the fitted curve), `status` of each impact at the fit;
+    - `correlation` of the fitted values; `converged`: Levenberg–Marquardt stopped on its
+      criterion (a step that moves neither $u$ nor the residuals by more than `CURVE_ATOL` +
+      `CURVE_RTOL` of them) before `max_iter`, with every fitted impact detached and a
+      finite, positive-definite covariance.
     """
 
     params: Params
@@ -451,35 +377,111 @@ class CurveFit(NamedTuple):
     converged: bool
 
 
+#: Levenberg–Marquardt stops once a step changes neither $u$ nor the residuals by more than
+#: `atol + rtol * |x|` (`optimistix`'s Cauchy criterion, max norm).
+CURVE_RTOL, CURVE_ATOL = 1e-8, 1e-12
+
+
+def _with_jacobian(fun, data):
+    """`fun(u, data) -> (r, aux)` as `f(u) -> (r, (aux, J))`, `J = dr/du` by forward mode
+    (`jacfwd`, one tangent per fitted parameter), whose own derivative is `J` (a `custom_jvp`).
+    So the least-squares solver's linearisation (`jax.linearize`) costs one forward pass through
+    the Gear integration per iteration, and its Jacobian-vector products a matrix product: the
+    solve appears once in the compiled fit, not once per place that evaluates it. (`evaluate`
+    is jitted with `data` as an argument, so that its trace is shared by every call site.)"""
+
+    def with_residual(u, data):
+        r, aux = fun(u, data)
+        return r, (r, aux)
+
+    @jax.jit
+    def evaluate(u, data):
+        jac, (r, aux) = jax.jacfwd(with_residual, has_aux=True)(u, data)
+        return r, (aux, jac)
+
+    @jax.custom_jvp
+    def f(u):
+        return evaluate(u, data)
+
+    @f.defjvp
+    def f_jvp(primals, tangents):
+        (u,), (du,) = primals, tangents
+        r, (aux, jac) = evaluate(u, data)
+        zero = jax.tree.map(_zero_tangent, (aux, jac))
+        return (r, (aux, jac)), (jac @ du, zero)
+
+    return f
+
+
+def _zero_tangent(x: Array) -> Array:
+    if jnp.issubdtype(x.dtype, jnp.inexact):
+        return jnp.zeros_like(x)
+    return np.zeros(x.shape, dtype=jax.dtypes.float0)
+
+
 @functools.partial(persistent_jit, static_argnums=(0, 1, 6))
 def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
+    r"""Minimise $\tfrac12|r(u)|^2$, $r_i = w_i(e(v_{0,i}; p(u)) - e_i)$, by Levenberg–Marquardt
+    (`optimistix.LevenbergMarquardt`, stepped here so that the loss of every iterate is kept):
+    one Jacobian $J = \partial r/\partial u$ per iteration (`_with_jacobian`), which also gives
+    the final curve, status and Jacobian (no further solve)."""
+    import equinox as eqx  # imported when a fit runs: `import jaxdem` stays quick
+    import optimistix as optx
+
     is_alpha = np.asarray([n == "alpha_d" for n in names])
 
     def values_of(u, p):
-        # Log form around the starting values p (the residual closes over no traced value, so
-        # that its jitted trace is shared by every call site, `_with_forward_jacobian`).
+        # Log form around the starting values p (alpha_d: a logistic map onto (0, ALPHA_MAX)).
         scale = jnp.stack([jnp.abs(getattr(p, n)) for n in names])
         sign = jnp.stack([jnp.sign(getattr(p, n)) for n in names])
         return jnp.where(is_alpha, _alpha_from(u), sign * scale * jnp.exp(u))
 
-    def build(u, p):
-        values = values_of(u, p)
-        return p._replace(**{n: values[i] for i, n in enumerate(names)})
-
-    def residual_fn(u, data):
+    def residual(u, data):
         p, v, e, w = data
-        out = jax.vmap(lambda vi: _solve(config, build(u, p), vi))(v)
+        values = values_of(u, p)
+        p = p._replace(**{n: values[i] for i, n in enumerate(names)})
+        out = jax.vmap(lambda vi: _solve(config, p, vi))(v)
         return (out["restitution"] - e) * w, (out["restitution"], out["status"])
 
-    data = (params, v0, e_data, weights)
+    fn = _with_jacobian(residual, (params, v0, e_data, weights))
+    solver = optx.LevenbergMarquardt(rtol=CURVE_RTOL, atol=CURVE_ATOL)
     u0 = jnp.where(is_alpha, _alpha_to(params.alpha_d), 0.0).astype(v0.dtype)
-    fit, jacobian = _lbfgs(residual_fn, u0, data, max_iter, 1e-30)
-    # The weighted Jacobian in the parameters themselves, by the chain rule through the log
-    # form (each value depends on its own u only; d value/du != 0): the optimiser's own jitted
-    # Jacobian, so the final curve, status and Jacobian cost no further trace or compilation.
-    jac_u, (curve, status) = jacobian(fit.u, data)
-    values, dvalues = jax.jvp(lambda u: values_of(u, params), (fit.u,), (jnp.ones_like(fit.u),))
-    return values, jac_u / dvalues, curve, status, fit.loss, fit.history, fit.iterations
+
+    def loss_of(aux):
+        (curve, _), _ = aux
+        return 0.5 * jnp.sum(((curve - e_data) * weights) ** 2)
+
+    f = lambda y, _: fn(y)  # noqa: E731 (optimistix's signature: fn(y, args))
+    f_struct, aux_struct = jax.eval_shape(fn, u0)
+    state = solver.init(f, u0, None, {}, f_struct, aux_struct, frozenset())
+    # The state's arrays are the loop's carry; the rest (the linearisation's jaxpr) is static,
+    # as in optimistix's own loop.
+    dynamic, static = eqx.partition(state, eqx.is_array)
+
+    def step(c):
+        u, dynamic, i, hist = c
+        # (`aux`: `fn`'s aux at the iterate `u` this step starts from)
+        u, state, aux = solver.step(f, u, None, {}, eqx.combine(dynamic, static), frozenset())
+        return u, eqx.filter(state, eqx.is_array), i + 1, hist.at[i].set(loss_of(aux))
+
+    def running(c):
+        u, dynamic, i, _ = c
+        done, _ = solver.terminate(f, u, None, {}, eqx.combine(dynamic, static), frozenset())
+        return (i < max_iter) & ~done
+
+    hist = jnp.full((max_iter + 1,), jnp.inf, u0.dtype)
+    u, dynamic, n, hist = lax.while_loop(running, step, (u0, dynamic, jnp.asarray(0), hist))
+    state = eqx.combine(dynamic, static)
+    # The solver's state holds `fn`'s aux at its accepted iterate `u`: the fit's own curve,
+    # status and Jacobian, at no further solve.
+    aux = state.aux
+    (curve, status), jac_u = aux
+    final = loss_of(aux)
+    hist = jnp.where(jnp.arange(max_iter + 1) < n, hist, final)  # the loss of iterates 0..n
+    # The Jacobian in the parameters themselves, by the chain rule through the log form (each
+    # value depends on its own u only; d value/du != 0).
+    values, dvalues = jax.jvp(lambda u_: values_of(u_, params), (u,), (jnp.ones_like(u),))
+    return values, jac_u / dvalues, curve, status, final, hist, n
 
 
 def fit_restitution_curve(
@@ -498,8 +500,8 @@ def fit_restitution_curve(
 
     `v0` (m/s) and `restitution` are 1-D arrays of the same length $n > k$; every point must be
     a detaching impact. `params` (default `limestone()`) supplies the starting values and the
-    fixed parameters. Minimises $\tfrac12\sum_i w_i^2(e(v_{0,i}) - e_i)^2$ by `optax.lbfgs`
-    and returns the values with Gauss–Newton 1-sigma uncertainties (see `CurveFit`).
+    fixed parameters. Minimises $\tfrac12\sum_i w_i^2(e(v_{0,i}) - e_i)^2$ by Levenberg–Marquardt
+    (`optimistix`; at most `max_iter` iterations, one forward-mode Jacobian each) and returns the values with Gauss–Newton 1-sigma uncertainties (see `CurveFit`).
 
     Weights: `sigma` (a number or one per point) is the standard error of the data, $w = 1/\sigma$;
     `relative=True` takes errors proportional to $e$ ($w = 1/e_i$, e.g. "1 % noise"); with
@@ -572,7 +574,7 @@ def fit_restitution_curve(
         covariance=cov,
         jacobian=jac,
         loss=float(loss),
-        history=np.asarray(hist)[: max(int(iters), 1)],
+        history=np.asarray(hist)[: int(iters) + 1],
         iterations=int(iters),
         restitution=np.asarray(curve),
         status=status_,

@@ -134,7 +134,7 @@ def _add_calibrate(sub) -> None:
         "calibrate",
         help="fit the damping factor alpha_d to a restitution coefficient",
         description="Find alpha_d such that an impact at --v0 has the target restitution "
-        "(gradient-based, optax L-BFGS through the Gear integration).",
+        "(Newton's method on the derivative through the Gear integration, bracketed).",
     )
     p.add_argument(
         "--target-restitution",

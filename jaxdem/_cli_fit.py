@@ -3,7 +3,7 @@ imports the core, never the reverse).
 
 `jaxdem fit DATA.csv --fit alpha_d,adhesion_force [model and material flags] [--json]
 [--plot fit.png]`. DATA has a header with the columns `v0` (m/s) and `e`, and optionally
-`sigma` (the standard error of e). The fit (`jaxdem.fit_restitution_curve`, optax L-BFGS with
+`sigma` (the standard error of e). The fit (`jaxdem.fit_restitution_curve`, Levenberg-Marquardt with
 Gauss-Newton errors) reports each parameter with its standard error, their correlations, the
 residuals and whether it converged; `--plot` draws the data with error bars, the fitted curve
 and its 1-sigma band. A bad file is refused naming the row and column (exit status 2).

@@ -596,8 +596,8 @@ def _xi_section(settings: Settings, out: pathlib.Path, batch: Batch) -> tuple[st
         "jaxdem's e is simulated without adhesion (F_h0 = 0, elastic) at v0 = 1e-3 and 1 m/s "
         "(the column shows 1 m/s; the next, the larger deviation of the two from the exact "
         "value); the exact value is Antypov & Elliott (2011), ln e = −π α_d/√(5 − α_d²); the "
-        "last two columns invert the paper's ξ: by `jaxdem.calibrate_damping` (L-BFGS with "
-        "gradients through the Gear integration, v0 = 1 m/s) and by the exact formula.",
+        "last two columns invert the paper's ξ: by `jaxdem.calibrate_damping` (Newton's method "
+        "on the derivative through the Gear integration, v0 = 1 m/s) and by the exact formula.",
         "",
         "| α_d | ξ (paper) | e (jaxdem, F_h0 = 0) | e (Antypov–Elliott) | max \\|e − exact\\| | "
         "α_d from paper ξ (calibrate_damping) | α_d from paper ξ (exact) |",

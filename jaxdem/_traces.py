@@ -11,8 +11,8 @@ then supplies the compiled code.
 
 - **Key:** the function, its static arguments (and their types), the inputs' tree, shapes,
   dtypes and weak types, and the environment (`environment_fingerprint`: a digest of jaxdem's
-  own files, the versions of JAX, jaxlib, numpy, diffrax, equinox, lineax, optimistix and
-  optax, the export platform, the JAX settings that change tracing, x64 among them). Any edit
+  own files, the versions of JAX, jaxlib, numpy, diffrax, equinox, lineax and optimistix,
+  the export platform, the JAX settings that change tracing, x64 among them). Any edit
   of jaxdem's source is a new key: a stale program is never read.
 - **Only plain data is keyed:** static arguments must be numbers, strings, tuples, dicts,
   enums or jaxdem's own dataclasses and named tuples (its contact models, `ImpactConfig`).
@@ -66,7 +66,7 @@ _SAME_JAXLIB_CALLS = (
 )
 
 #: The libraries whose code a jaxdem trace runs (their versions are part of the key).
-_LIBRARIES = ("jax", "jaxlib", "numpy", "diffrax", "equinox", "lineax", "optimistix", "optax")
+_LIBRARIES = ("jax", "jaxlib", "numpy", "diffrax", "equinox", "lineax", "optimistix")
 
 #: JAX settings that change what a trace produces.
 _TRACE_SETTINGS = (

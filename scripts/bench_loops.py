@@ -12,7 +12,7 @@ shared and noisy: compare the ratio, within one run):
 - batches of 64, 1024 and 8192 impacts (the lanes of `scripts/bench_steps.py`): ns per
   lane-step;
 - the cold compilation of the one-impact program (first call, the compilation cache off);
-- a curve fit (`fit_restitution_curve`, elastic-plastic, 3 parameters, 10 points: optax L-BFGS
+- a curve fit (`fit_restitution_curve`, elastic-plastic, 3 parameters, 10 points: Levenberg–Marquardt
   around batched forward-mode Gear solves), first call (mostly compilation) and second call:
   the loops *around* the Gear loops are the ones to keep out of the threshold (`--no-fit`
   skips it).

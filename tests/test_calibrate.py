@@ -139,7 +139,12 @@ def test_curve_fit_recovers_alpha_adhesion_and_yield_strength(curve):
     assert fit.names == ("alpha_d", "adhesion_force", "yield_strength")
     np.testing.assert_allclose(fit.values, truth, rtol=1e-2)
     assert np.all(fit.status == jaxdem.DETACHED)
-    assert fit.history[0] > fit.history[-1]
+    # Noiseless data: the fitted curve is the data (to the 100-step discretisation, ~1e-8), and
+    # Levenberg-Marquardt accepts only steps that lower the loss.
+    np.testing.assert_allclose(fit.restitution, e, rtol=0, atol=1e-6)
+    assert fit.loss == pytest.approx(0.5 * np.sum((fit.restitution - e) ** 2), rel=1e-9, abs=1e-30)
+    assert fit.history[0] > fit.history[-1] and np.all(np.diff(fit.history) <= 0)
+    assert fit.converged and fit.history.size == fit.iterations + 1
 
 
 def test_curve_fit_uncertainty_covers_the_truth_with_1_percent_noise(curve):
