@@ -35,6 +35,9 @@ GROUPED_MODULES = {
 SHARED_PROGRAMS = {
     "test_fit_recovers_known_parameters": "test_calibrate",
     "test_notebook_runs[calibration.ipynb]": "test_calibrate",
+    # The comparison notebook's smoke run: the laws and grid of the `compare` command's test.
+    "test_compare_cli": "compare",
+    "test_notebook_runs[compare_laws.ipynb]": "compare",
 }
 
 
