@@ -230,11 +230,15 @@ def test_jit_vmap_over_parameters(elastic):
 # Sweeps: tidy tables of every impact.
 
 
+def table_axes(elastic) -> dict:
+    """Around v_cs of R = 0.1 um, alpha_d = 0.2, 0.5, and without adhesion for the exact e."""
+    v = np.concatenate([elastic.v_cs[[0, 3], 0] * f for f in (0.99, 1.01)])
+    return dict(v0=v.tolist(), alpha_d=ALPHAS[[0, 3]].tolist(), adhesion_force=[-2.64e-9, 0.0])
+
+
 @pytest.fixture(scope="module")
 def table(elastic):
-    # Around v_cs of R = 0.1 um, alpha_d = 0.2, 0.5, and without adhesion for the exact e.
-    v = np.concatenate([elastic.v_cs[[0, 3], 0] * f for f in (0.99, 1.01)])
-    axes = grid(v0=v, alpha_d=ALPHAS[[0, 3]], adhesion_force=[-2.64e-9, 0.0])
+    axes = grid(**table_axes(elastic))
     v0 = axes.pop("v0")
     params = jaxdem.limestone(r_eff=RADII[0])._replace(**axes)
     return sweep(params, v0, "elastic", steps_per_contact=100, chunk_size=7)
@@ -359,38 +363,51 @@ def test_cli_sweep_writes_table(cli, capsys, tmp_path, table):
 
 _SHARDED = textwrap.dedent(
     """
-    import json, jax, numpy as np
+    import json, sys, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import jaxdem
     from jaxdem._chunks import batch_sharding, shard_batch
-    from jaxdem import critical_sticking_velocity, sweep
+    from jaxdem._grids import grid
     assert len(jax.devices()) == 4, jax.devices()
     x = shard_batch(np.arange(8.0), batch_sharding())
     assert len(x.addressable_shards) == 4
-    p = jaxdem.limestone(r_eff=np.geomspace(0.1e-6, 1e-6, 6), alpha_d=0.3)
-    out = {}
-    for name, devices in (("four", None), ("one", jax.devices()[:1])):
-        r = critical_sticking_velocity(p, model="elastic", devices=devices, steps_per_contact=30)
-        t = sweep(p, r.v_cs * 1.01, "elastic", steps_per_contact=30, devices=devices)
-        out[name] = dict(v_cs=r.v_cs.tolist(), e=t["restitution"].tolist(),
-                         status=r.status.tolist())
-    print(json.dumps(out))
+    a = json.loads(sys.argv[1])
+    r_eff, alpha_d = np.asarray(a["r_eff"]), np.asarray(a["alpha_d"])
+    p = jaxdem.limestone(r_eff=r_eff[None, :], alpha_d=alpha_d[:, None])
+    r = jaxdem.critical_sticking_velocity(p, model="elastic", rtol=a["rtol"])
+    axes = grid(**a["table_axes"])
+    v0 = axes.pop("v0")
+    t = jaxdem.sweep(jaxdem.limestone(r_eff=r_eff[0])._replace(**axes), v0, "elastic",
+                     steps_per_contact=100, chunk_size=7)
+    print(json.dumps(dict(v_cs=r.v_cs.tolist(), status=r.status.tolist(),
+                          e=t["restitution"].tolist())))
     """
 )
 
 
-def test_sharded_over_four_devices_matches_one():
+def test_sharded_over_four_devices_matches_one(elastic, table):
+    """The module's v_cs grid and sweep (`elastic`, `table`: one device), computed again over
+    four host devices in a subprocess: the same numbers."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4")
     env["JAX_PLATFORMS"] = "cpu"
+    args = dict(
+        r_eff=RADII.tolist(),
+        alpha_d=ALPHAS.tolist(),
+        rtol=RTOL,
+        table_axes=table_axes(elastic),
+    )
     proc = subprocess.run(
-        [sys.executable, "-c", _SHARDED], env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", _SHARDED, json.dumps(args)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["four"]["status"] == [VCS_OK] * 6
-    np.testing.assert_allclose(out["four"]["v_cs"], out["one"]["v_cs"], rtol=1e-12)
-    np.testing.assert_allclose(out["four"]["e"], out["one"]["e"], rtol=1e-12)
-    assert all(e > 0 for e in out["four"]["e"])  # just above v_cs: detached, slowly
+    four = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert np.all(np.asarray(four["status"]) == VCS_OK)
+    np.testing.assert_allclose(four["v_cs"], elastic.v_cs, rtol=1e-12)
+    np.testing.assert_allclose(four["e"], table["restitution"], rtol=1e-12)
 
 
 # ----------------------------------------------------------------------------------------------
