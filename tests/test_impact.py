@@ -53,7 +53,9 @@ def run_adhesive_undamped(dtype):
 
 
 def run_limestone(dtype, model):
-    alpha, v0 = _grid(np.array([0.2, 0.3, 0.4, 0.5]), np.array([2 * V_MM_PER_MIN, 2 / 60, 1.0]))
+    # (20 impacts: the lane count of the grids above, so the elastic runs share their program)
+    v0 = np.array([2 * V_MM_PER_MIN, 2 / 60, 1.0, 3.0, 10.0])
+    alpha, v0 = _grid(np.array([0.2, 0.3, 0.4, 0.5]), v0)
     p = jaxdem.limestone(alpha_d=alpha)
     p = jaxdem.Params(*(jnp.asarray(x, dtype) for x in p))
     return alpha, v0, jaxdem.impact(p, jnp.asarray(v0, dtype), model)
