@@ -311,7 +311,8 @@ def test_thornton_ning_yield_velocity_and_restitution_without_adhesion(tn_plain)
 def test_thornton_ning_adhesive_limits(af):
     m = jkr_numbers(af)[3]
     v_s = math.sqrt(2 * separation_work("displacement", af) / m)
-    v0 = jnp.asarray(v_s * np.array([0.9, 1.5, 4.0]))
+    # (five impacts, as `tn_plain`'s: the lane count of its compiled solve)
+    v0 = jnp.asarray(v_s * np.array([0.9, 1.5, 2.5, 4.0, 8.0]))
     # Without yield (p_y far above any contact pressure) it is JKR: e = (1 - V_s^2/V^2)^{1/2}.
     hard = af._replace(yield_strength=jnp.asarray(1e12))
     out = jaxdem.impact(hard, v0, "thornton-ning")
@@ -327,9 +328,9 @@ def test_thornton_ning_adhesive_limits(af):
     assert np.all(np.asarray(both.yielded))
     ke0 = 0.5 * m * np.asarray(v0) ** 2
     assert np.all(np.abs(np.asarray(both.energy_damping)) < 1e-8 * ke0)  # undamped
-    # The diffrax reference agrees with Gear, damped (three impacts: the program above).
+    # The diffrax reference agrees with Gear, damped (five impacts: the program above).
     damped = af._replace(alpha_d=jnp.asarray(0.1))
-    v_fast = jnp.asarray(v_s * np.array([5.0, 10.0, 20.0]))
+    v_fast = jnp.asarray(v_s * np.array([5.0, 7.0, 10.0, 14.0, 20.0]))
     gear = jaxdem.impact(damped, v_fast, "thornton-ning")
     ref = jaxdem.impact(damped, v_fast, "thornton-ning", solver="diffrax")
     assert np.all(np.asarray(gear.status) == jaxdem.DETACHED)

@@ -8,6 +8,7 @@ import pytest
 from helpers import DIFFERENTIATED, PAPER_TABLE
 
 import jaxdem
+from jaxdem._calibrate import ALPHA_MAX, CALIBRATION_STEPS
 from jaxdem._cli import main
 
 FITTED = DIFFERENTIATED
@@ -166,8 +167,13 @@ def test_calibrate_cli(capsys):
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "not reachable" in err and "--model elastic" in err and "e in [" in err
+    # e at alpha_d = 0 (and ALPHA_MAX: the two impacts of the command's range check, whose
+    # compiled solve this is).
+    ends = jaxdem.limestone(alpha_d=np.array([0.0, ALPHA_MAX]))
     e_max = float(
-        jaxdem.impact(jaxdem.limestone(alpha_d=0.0), 5.0, steps_per_contact=100).restitution
+        jaxdem.impact(
+            ends, 5.0, steps_per_contact=CALIBRATION_STEPS, autodiff="forward"
+        ).restitution[0]
     )
     assert f"{e_max:.4g}]" in err
     code = main(["calibrate", "--target-restitution", "1.5"])
@@ -180,8 +186,6 @@ def test_unreachable_target_is_refused_with_the_reachable_range():
     [0, ALPHA_MAX] is [e(ALPHA_MAX), 1]: a target below it is refused without optimising (the
     closest the model comes is reported), and the other targets of the same call are fitted.
     (Same shape and settings as the exact-inverse test: the compiled fit is reused.)"""
-    from jaxdem._calibrate import ALPHA_MAX
-
     p = jaxdem.limestone(adhesion_force=0.0)
     e_min = float(jaxdem.restitution_from_damping(ALPHA_MAX))
     targets = TARGETS.copy()
