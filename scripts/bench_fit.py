@@ -1,0 +1,111 @@
+"""A curve fit, cold and warm: `jaxdem.fit_restitution_curve` against an earlier revision.
+
+    python scripts/bench_fit.py --against 5f54807     # that commit against the work tree
+    python scripts/bench_fit.py --rounds 1            # the work tree alone
+
+Fits $\\alpha_d$, $F_{h0}$ and $p_f$ (elastic-plastic, 10 points from 0.3 to 3 m/s, noiseless
+data simulated at the fit's step count) from a start 10-50 % off, and reports the first call
+(tracing, compilation and the fit; the compilation and trace caches off, so every child starts
+cold), the second call (the fit alone), the iterations, the largest relative error of the
+fitted values, and the size of the fit's program (jaxpr equations, nested ones included: what
+XLA compiles). Each revision runs in a child process (the earlier one from a `git worktree` in
+a temporary folder), alternating over `--rounds` rounds: the machine is shared and noisy, so
+compare within a round.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+CHILD = r"""
+import json, time
+import jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+import jaxdem
+from jaxdem import _calibrate
+
+truth = jaxdem.limestone(alpha_d=0.3, adhesion_force=-2.64e-9, yield_strength=300e6)
+v0 = np.geomspace(0.3, 3.0, 10)
+steps = _calibrate.CALIBRATION_STEPS
+e = np.asarray(jaxdem.impact(truth, v0, "elastic-plastic", steps_per_contact=steps).restitution)
+start = jaxdem.limestone(alpha_d=0.2, adhesion_force=-2.0e-9, yield_strength=400e6)
+
+# The size of the program: trace the fit once (inputs as `fit_restitution_curve` passes them).
+captured = {}
+inner = _calibrate._fit_curve
+_calibrate._fit_curve = lambda *a: captured.setdefault("args", a) and inner(*a)
+t = time.perf_counter()
+fit = jaxdem.fit_restitution_curve(v0, e, start, "elastic-plastic")
+first = time.perf_counter() - t
+_calibrate._fit_curve = inner
+t = time.perf_counter()
+fit = jaxdem.fit_restitution_curve(v0, e, start, "elastic-plastic")
+second = time.perf_counter() - t
+
+a = captured["args"]
+from jax._src import core
+def size(j):
+    return sum(1 + sum(size(s) for s in core.jaxprs_in_params(q.params)) for q in j.eqns)
+jaxpr = jax.make_jaxpr(lambda *x: inner._fun(a[0], a[1], *x, a[6]))(*a[2:6])
+truth_values = np.array([0.3, -2.64e-9, 300e6])
+print("RESULT " + json.dumps(dict(
+    first=first, second=second, iterations=int(fit.iterations), converged=bool(fit.converged),
+    error=float(np.max(np.abs(fit.values / truth_values - 1))), equations=size(jaxpr.jaxpr),
+)))
+"""
+
+
+def child(tree: pathlib.Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    env.update(JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    run = subprocess.run(
+        [sys.executable, "-c", CHILD], cwd=tree, env=env, capture_output=True, text=True
+    )
+    if run.returncode != 0:
+        raise SystemExit(run.stderr)
+    line = next(x for x in run.stdout.splitlines() if x.startswith("RESULT "))
+    return json.loads(line[len("RESULT ") :])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--against", help="a git revision to compare with (e.g. 5f54807)")
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args()
+    settings = [("work tree", ROOT)]
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.against:
+            old = pathlib.Path(tmp) / "old"
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(old),
+                 args.against],
+                check=True,
+            )  # fmt: skip
+            settings.insert(0, (args.against, old))
+        try:
+            rows = [(r, name, child(tree)) for r in range(args.rounds) for name, tree in settings]
+        finally:
+            if args.against:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)])
+    print("| round | code | first call (s) | second call (s) | iterations | max rel. error | "
+          "jaxpr equations |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for r, name, res in rows:
+        print(
+            f"| {r} | {name} | {res['first']:.1f} | {res['second']:.2f} | {res['iterations']}"
+            f"{'' if res['converged'] else ' (not converged)'} | {res['error']:.1e} | "
+            f"{res['equations']} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
