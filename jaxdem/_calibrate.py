@@ -509,6 +509,8 @@ def fit_restitution_curve(
     """
     params = limestone() if params is None else params
     check_params(params)
+    if not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     bad = [n for n in fit if n not in FITTABLE]
     if bad or not fit:
         raise ValueError(f"fit must name parameters from {FITTABLE}, got {fit!r}")

@@ -148,6 +148,24 @@ def test_curve_fit_recovers_alpha_adhesion_and_yield_strength(curve):
     assert fit.converged and fit.history.size == fit.iterations + 1
 
 
+def test_curve_fit_refuses_bad_input():
+    """Refused before anything is compiled, with the parameter named."""
+    v0, e = np.array([0.5, 1.0, 2.0, 4.0]), np.array([0.6, 0.5, 0.45, 0.4])
+    cases = {
+        "fit must name": dict(fit=("colour",)),
+        "max_iter": dict(max_iter=0),
+        "sigma": dict(sigma=0.0),
+        "non-zero": dict(params=jaxdem.limestone(adhesion_force=0.0)),
+    }
+    for message, kw in cases.items():
+        with pytest.raises(ValueError, match=message):
+            jaxdem.fit_restitution_curve(v0, e, **kw)
+    with pytest.raises(ValueError, match="same length"):
+        jaxdem.fit_restitution_curve(v0, e[:3])
+    with pytest.raises(ValueError, match="restitution data"):
+        jaxdem.fit_restitution_curve(v0, e + 0.5)
+
+
 def test_curve_fit_uncertainty_covers_the_truth_with_1_percent_noise(curve):
     v0, e, start, truth = curve
     noisy = e * (1 + 0.01 * np.random.default_rng(0).standard_normal(e.shape))
