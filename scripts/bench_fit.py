@@ -2,6 +2,7 @@
 
     python scripts/bench_fit.py --against 5f54807     # that commit against the work tree
     python scripts/bench_fit.py --rounds 1            # the work tree alone
+    python scripts/bench_fit.py --against 5f54807 --float32   # JAX's x64 mode off
 
 Fits $\\alpha_d$, $F_{h0}$ and $p_f$ (elastic-plastic, 10 points from 0.3 to 3 m/s, noiseless
 data simulated at the fit's step count) from a start 10-50 % off, and reports the first call
@@ -26,9 +27,9 @@ import tempfile
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import json, time
+import json, os, time
 import jax, numpy as np
-jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_enable_x64", os.environ.get("BENCH_FLOAT32") != "1")
 import jaxdem
 from jaxdem import _calibrate
 
@@ -63,8 +64,8 @@ print("RESULT " + json.dumps(dict(
 """
 
 
-def child(tree: pathlib.Path) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree))
+def child(tree: pathlib.Path, float32: bool) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), BENCH_FLOAT32="1" if float32 else "0")
     env.update(JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     run = subprocess.run(
@@ -80,6 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--against", help="a git revision to compare with (e.g. 5f54807)")
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--float32", action="store_true", help="JAX's x64 mode off")
     args = parser.parse_args()
     settings = [("work tree", ROOT)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,10 +94,15 @@ def main() -> None:
             )  # fmt: skip
             settings.insert(0, (args.against, old))
         try:
-            rows = [(r, name, child(tree)) for r in range(args.rounds) for name, tree in settings]
+            rows = [
+                (r, name, child(tree, args.float32))
+                for r in range(args.rounds)
+                for name, tree in settings
+            ]
         finally:
             if args.against:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)])
+    print("float32" if args.float32 else "float64")
     print("| round | code | first call (s) | second call (s) | iterations | max rel. error | "
           "jaxpr equations |")  # fmt: skip
     print("|---|---|---|---|---|---|---|")
