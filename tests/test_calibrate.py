@@ -148,6 +148,21 @@ def test_curve_fit_recovers_alpha_adhesion_and_yield_strength(curve):
     assert fit.converged and fit.history.size == fit.iterations + 1
 
 
+def test_curve_fit_in_float32(curve):
+    """With JAX's x64 mode off the fit runs in float32 and still recovers the truth from a
+    noiseless curve (float32 leaves ~1e-6 on e). On this one the L-BFGS fit before stopped 31 %
+    off in F_h0 and said it had converged (`scripts/bench_fit.py --float32`)."""
+    _, _, start, truth = curve
+    # The curve's program (its lane count), on 0.3-3 m/s: a fit where L-BFGS stopped early.
+    v0 = np.geomspace(0.3, 3.0, 10)
+    e = np.asarray(jaxdem.impact(jaxdem.limestone(alpha_d=0.3), v0, "elastic-plastic").restitution)
+    with jax.enable_x64(False):
+        fit = jaxdem.fit_restitution_curve(v0, e, start, "elastic-plastic")
+    assert fit.restitution.dtype == np.float32
+    np.testing.assert_allclose(fit.values, truth, rtol=1e-2)
+    assert fit.converged and np.all(fit.status == jaxdem.DETACHED)
+
+
 def test_curve_fit_refuses_bad_input():
     """Refused before anything is compiled, with the parameter named."""
     v0, e = np.array([0.5, 1.0, 2.0, 4.0]), np.array([0.6, 0.5, 0.45, 0.4])
