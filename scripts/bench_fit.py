@@ -17,14 +17,11 @@ compare within a round.
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import os
 import pathlib
-import subprocess
-import sys
-import tempfile
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from _children import ROOT, checkout, run_child
 
 CHILD = r"""
 import json, os, time
@@ -65,16 +62,10 @@ print("RESULT " + json.dumps(dict(
 
 
 def child(tree: pathlib.Path, float32: bool) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), BENCH_FLOAT32="1" if float32 else "0")
+    env = dict(os.environ, BENCH_FLOAT32="1" if float32 else "0")
     env.update(JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    run = subprocess.run(
-        [sys.executable, "-c", CHILD], cwd=tree, env=env, capture_output=True, text=True
-    )
-    if run.returncode != 0:
-        raise SystemExit(run.stderr)
-    line = next(x for x in run.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT ") :])
+    return run_child(CHILD, env, tree=tree)
 
 
 def main() -> None:
@@ -84,24 +75,14 @@ def main() -> None:
     parser.add_argument("--float32", action="store_true", help="JAX's x64 mode off")
     args = parser.parse_args()
     settings = [("work tree", ROOT)]
-    with tempfile.TemporaryDirectory() as tmp:
+    with contextlib.ExitStack() as stack:
         if args.against:
-            old = pathlib.Path(tmp) / "old"
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(old),
-                 args.against],
-                check=True,
-            )  # fmt: skip
-            settings.insert(0, (args.against, old))
-        try:
-            rows = [
-                (r, name, child(tree, args.float32))
-                for r in range(args.rounds)
-                for name, tree in settings
-            ]
-        finally:
-            if args.against:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)])
+            settings.insert(0, (args.against, stack.enter_context(checkout(args.against))))
+        rows = [
+            (r, name, child(tree, args.float32))
+            for r in range(args.rounds)
+            for name, tree in settings
+        ]
     print("float32" if args.float32 else "float64")
     print("| round | code | first call (s) | second call (s) | iterations | max rel. error | "
           "jaxpr equations |")  # fmt: skip

@@ -26,8 +26,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
+
+from _children import run_child
 
 CHILD = r"""
 import json, sys, time
@@ -92,15 +92,7 @@ def child(setting: str, lanes: list[int], fit: bool) -> dict:
         env["JAXDEM_XLA_LOOPS"] = "off"
     else:
         env.pop("JAXDEM_XLA_LOOPS", None)
-    run = subprocess.run(
-        [sys.executable, "-c", CHILD, json.dumps(lanes), "fit" if fit else "-"],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    line = next(x for x in run.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT ") :])
+    return run_child(CHILD, env, json.dumps(lanes), "fit" if fit else "-")
 
 
 def main() -> None:

@@ -15,14 +15,11 @@ persistent cache where it has them; compilation is not timed.
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import os
 import pathlib
-import subprocess
-import sys
-import tempfile
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from _children import ROOT, checkout, run_child
 
 CHILD = r"""
 import json, time
@@ -60,16 +57,9 @@ print("RESULT " + json.dumps(result))
 
 def child(tree: pathlib.Path, loops: str | None) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAXDEM_XLA_LOOPS")}
-    env["PYTHONPATH"] = str(tree)
     if loops is not None:
         env["JAXDEM_XLA_LOOPS"] = loops
-    run = subprocess.run(
-        [sys.executable, "-c", CHILD], cwd=tree, env=env, capture_output=True, text=True
-    )
-    if run.returncode != 0:
-        raise SystemExit(run.stderr)
-    line = next(x for x in run.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT ") :])
+    return run_child(CHILD, env, tree=tree)
 
 
 def main() -> None:
@@ -78,24 +68,14 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     settings = [("work tree, loops on", ROOT, None), ("work tree, loops off", ROOT, "off")]
-    with tempfile.TemporaryDirectory() as tmp:
+    with contextlib.ExitStack() as stack:
         if args.against:
-            old = pathlib.Path(tmp) / "old"
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(old),
-                 args.against],
-                check=True,
-            )  # fmt: skip
-            settings.insert(0, (args.against, old, None))
-        try:
-            rows = [
-                (r, name, child(tree, loops))
-                for r in range(args.rounds)
-                for name, tree, loops in settings
-            ]
-        finally:
-            if args.against:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)])
+            settings.insert(0, (args.against, stack.enter_context(checkout(args.against)), None))
+        rows = [
+            (r, name, child(tree, loops))
+            for r in range(args.rounds)
+            for name, tree, loops in settings
+        ]
     cases = ("elastic", "elastic-plastic")
     print("best of 200 calls, ms (the compiled solve alone in brackets)")
     print(
