@@ -63,9 +63,9 @@ class Sensitivity(NamedTuple):
     status: Array
 
 
-#: One impact, jitted on its own: the optimisers below evaluate it at several places (line
-#: search, gradients, the final values), and a nested `jit` is traced and lowered once for all
-#: of them instead of once per place (it was 20 s of tracing per optimiser).
+#: One impact, jitted on its own: the fits below evaluate it at more than one place (the
+#: Newton loop and its final values, the curve fit's Jacobian and the shapes optimistix asks
+#: for), and a nested `jit` is traced and lowered once for all of them.
 _solve = jax.jit(_solve_impact, static_argnums=0)
 
 
