@@ -29,7 +29,7 @@ import numpy as np
 from jax import lax
 
 from ._chunks import lane_bucket, pad
-from ._impact import DETACHED, ImpactConfig, _common_dtype
+from ._impact import DETACHED, ImpactConfig, _common_dtype, check_steps
 from ._impact import _solve as _solve_impact
 from ._materials import limestone
 from ._model import ContactModel, resolve_model
@@ -69,12 +69,15 @@ class Sensitivity(NamedTuple):
 _solve = jax.jit(_solve_impact, static_argnums=0)
 
 
-def _config(model: str | ContactModel, steps_per_contact: int, **options: Any) -> ImpactConfig:
-    return ImpactConfig(
-        model=resolve_model(model, **options),
-        steps_per_contact=steps_per_contact,
-        autodiff="forward",
-    )
+def _config(model: str | ContactModel, **options: Any) -> ImpactConfig:
+    """The solve's static settings (the step count is a traced argument of the fits, as in
+    `jaxdem.impact`: one compiled fit serves every step count)."""
+    return ImpactConfig(model=resolve_model(model, **options), autodiff="forward")
+
+
+def _steps(steps_per_contact: int, dtype) -> Array:
+    check_steps(steps_per_contact)
+    return jnp.asarray(steps_per_contact, dtype)
 
 
 #: The smooth outcomes `sensitivities` differentiates.
@@ -89,11 +92,11 @@ QUANTITIES = (
 
 
 @functools.partial(persistent_jit, static_argnums=(0,), outputs=(Params,))
-def _sensitivity(config: ImpactConfig, params: Params, v0: Array):
+def _sensitivity(config: ImpactConfig, params: Params, v0: Array, steps: Array):
     """Every quantity of `QUANTITIES` and its Jacobian (one forward-mode pass, 13 tangents)."""
 
     def f(p, v):
-        out = _solve(config, p, v)
+        out = _solve(config, p, v, steps)
         values = jnp.stack([out[q] for q in QUANTITIES])
         return values, (values, out["status"])
 
@@ -130,7 +133,7 @@ def sensitivities(
     dtype = _common_dtype(params, v0)
     params = Params(*(jnp.asarray(x, dtype) for x in params))
     values, gp, gv, smooth, status = _sensitivity(
-        _config(model, steps_per_contact), params, jnp.asarray(v0, dtype)
+        _config(model), params, jnp.asarray(v0, dtype), _steps(steps_per_contact, dtype)
     )
     return Sensitivity(
         values[k], jax.tree.map(lambda g: g[k], gp), gv[k], smooth, status.astype(jnp.int32)
@@ -192,15 +195,17 @@ class DampingFit(NamedTuple):
     reachable: Array
 
 
-@functools.partial(persistent_jit, static_argnums=(0, 4))
-def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array, max_iter: int):
+@functools.partial(persistent_jit, static_argnums=(0, 5))
+def _fit_damping(
+    config: ImpactConfig, params: Params, v0: Array, target: Array, steps: Array, max_iter: int
+):
     r"""Solve $r(\alpha_d) = \ln e(\alpha_d) - \ln e^* = 0$ per lane by Newton's method, the
     derivative by forward mode through the Gear integration, safeguarded by bisection in the
     bracket $[0, \alpha_{max}]$ ($r(0) \ge 0 \ge r(\alpha_{max})$ for a reachable target). One
     solve and its tangent per iteration; lanes stop when $|r| \le 10^{-12}$."""
 
     def residual(alpha, p, v, e_star):
-        e = _solve(config, p._replace(alpha_d=alpha), v)["restitution"]
+        e = _solve(config, p._replace(alpha_d=alpha), v, steps)["restitution"]
         return _log_restitution(e) - jnp.log(e_star)
 
     def one(p, v, e_star):
@@ -222,7 +227,7 @@ def _fit_damping(config: ImpactConfig, params: Params, v0: Array, target: Array,
         hist = jnp.full((max_iter,), jnp.inf, zero.dtype)
         c0 = (start, zero, zero + ALPHA_MAX, jnp.asarray(0), zero + jnp.inf, hist)
         alpha, _, _, n, _, hist = lax.while_loop(running, step, c0)
-        e = _solve(config, p._replace(alpha_d=alpha), v)["restitution"]
+        e = _solve(config, p._replace(alpha_d=alpha), v, steps)["restitution"]
         r = _log_restitution(e) - jnp.log(e_star)
         return alpha, e, n, 0.5 * r**2, hist
 
@@ -313,7 +318,12 @@ def calibrate_damping(
         # that they do not hold the vmapped optimisation for `max_iter` iterations.
         stand_in = jnp.where(reachable, flat_t, jnp.clip(0.5 * (e_max + e_min), 1e-3, 1 - 1e-3))
         alpha, e, iters, loss, hist = _fit_damping(
-            _config(model, steps_per_contact), p, flat_v, stand_in, int(max_iter)
+            _config(model),
+            p,
+            flat_v,
+            stand_in,
+            _steps(steps_per_contact, dtype),
+            int(max_iter),
         )
     else:
         alpha, e = nearest_alpha, nearest_e
@@ -419,8 +429,8 @@ def _zero_tangent(x: Array) -> Array:
     return np.zeros(x.shape, dtype=jax.dtypes.float0)
 
 
-@functools.partial(persistent_jit, static_argnums=(0, 1, 6))
-def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
+@functools.partial(persistent_jit, static_argnums=(0, 1, 7))
+def _fit_curve(config, names, params, v0, e_data, weights, steps, max_iter):
     r"""Minimise $\tfrac12|r(u)|^2$, $r_i = w_i(e(v_{0,i}; p(u)) - e_i)$, by Levenberg–Marquardt
     (`optimistix.LevenbergMarquardt`, stepped here so that the loss of every iterate is kept):
     one Jacobian $J = \partial r/\partial u$ per iteration (`_with_jacobian`), which also gives
@@ -440,7 +450,7 @@ def _fit_curve(config, names, params, v0, e_data, weights, max_iter):
         p, v, e, w = data
         values = values_of(u, p)
         p = p._replace(**{n: values[i] for i, n in enumerate(names)})
-        out = jax.vmap(lambda vi: _solve(config, p, vi))(v)
+        out = jax.vmap(lambda vi: _solve(config, p, vi, steps))(v)
         return (out["restitution"] - e) * w, (out["restitution"], out["status"])
 
     fn = _with_jacobian(residual, (params, v0, e_data, weights))
@@ -541,12 +551,13 @@ def fit_restitution_curve(
     # so that curves of similar lengths share one compiled fit.
     n, lanes = v.size, lane_bucket(v.size)
     values, jac, curve, status, loss, hist, iters = _fit_curve(
-        _config(model, steps_per_contact),
+        _config(model),
         tuple(fit),
         p,
         jnp.asarray(pad(v, lanes), dtype),
         jnp.asarray(pad(e, lanes), dtype),
         jnp.asarray(np.concatenate([w, np.zeros(lanes - n)]), dtype),
+        _steps(steps_per_contact, dtype),
         int(max_iter),
     )
     # (the Jacobian of the weighted residuals)

@@ -122,9 +122,11 @@ class HybridSystem(Protocol):
 
 @dataclasses.dataclass(frozen=True)
 class GearOptions:
-    """Static settings of `gear_solve`.
+    """Settings of `gear_solve`, static but for two that may also be traced scalars (so that
+    one compiled solve serves every step count, as `jaxdem.impact`'s does):
 
-    - `max_steps`: bound on the number of steps (the loop's trip count).
+    - `max_steps`: bound on the number of steps (the loop's trip count); a Python int when
+      recording (it sizes the trajectory buffers).
     - `locate_events`: land on guard crossings and restart (default) or not (classic).
     - `grading_width`: $w$, the width of the graded zone at a singular point, in base steps.
     - `grading_power`: $q$, the algebraic grading exponent ($t_k = w(k/K)^q$).
@@ -134,9 +136,9 @@ class GearOptions:
     - `corrector`: the six corrector coefficients.
     """
 
-    max_steps: int = 100_000
+    max_steps: int | Array = 100_000
     locate_events: bool = True
-    grading_width: float = 40.0
+    grading_width: float | Array = 40.0
     grading_power: float = 4.0
     ramp: float = 0.25
     min_fraction: float = 1e-3

@@ -136,32 +136,46 @@ OUTCOME_FIELDS = (
 
 @dataclasses.dataclass(frozen=True)
 class ImpactConfig:
-    """The static settings of an impact solve (one compiled function per distinct value)."""
+    """The static settings of an impact solve (one compiled function per distinct value).
+
+    The number of steps per contact time is not one of them: it is a traced input of the solve
+    (`steps`), as $v_0$ is, so a convergence study compiles once. `max_steps` is 0 for the
+    default bound `default_max_steps(steps)`; a trajectory needs it static (its buffers hold
+    `max_steps + 1` entries), so `impact` sets it there from the step count."""
 
     model: ContactModel
-    steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT
-    max_steps: int = 0  # 0: 60 * steps_per_contact + 4000
+    max_steps: int = 0  # 0: default_max_steps(steps), traced
     locate_events: bool = True
     trajectory: bool = False
     solver: str = "gear"  # or "diffrax": the independent reference (jaxdem._reference)
     autodiff: str = "reverse"  # or "forward": plain forward mode (jvp, jacfwd, hessians)
 
-    @property
-    def gear_options(self) -> GearOptions:
-        max_steps = self.max_steps or 60 * self.steps_per_contact + 4000
+    def gear_options(self, steps: Array) -> GearOptions:
+        """Gear's options at `steps` steps per contact time (traced: `max_steps`, unless set,
+        and the grading width are computed from it inside the program)."""
+        max_steps = self.max_steps or default_max_steps(steps)
         # The graded zones at the two singular ends of a contact span a fixed fraction of the
         # contact time (not a fixed number of steps), so the scheme keeps its order as dt -> 0.
         return GearOptions(
             max_steps=max_steps,
             locate_events=self.locate_events,
             record=self.trajectory,
-            grading_width=GRADING_FRACTION * self.steps_per_contact,
+            grading_width=GRADING_FRACTION * steps,
         )
 
 
-def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    """One impact of scalar parameters; every output a float array (for `custom_vjp`)."""
-    impact_ = setup(config.model, params, v0, config.steps_per_contact)
+def default_max_steps(steps):
+    """The default bound on Gear steps: `60 * steps + 4000` (an int for an int, else int32)."""
+    if isinstance(steps, int):
+        return 60 * steps + 4000
+    return (60 * jnp.asarray(steps) + 4000).astype(jnp.int32)
+
+
+def _solve(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> dict[str, Array]:
+    """One impact of scalar parameters at `steps` steps per contact time; every output a float
+    array (for `custom_vjp`)."""
+    impact_ = setup(config.model, params, v0, steps)
+    gear = config.gear_options(impact_.args.steps)
     if config.solver == "gear":
         sol = gear_solve(
             impact_.system,
@@ -170,12 +184,11 @@ def _solve(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
             impact_.phase,
             impact_.memory,
             impact_.args,
-            config.gear_options,
+            gear,
         )
     else:
-        gear = config.gear_options
-        options = reference_options(config.steps_per_contact, gear.record, gear.max_steps + 1)
-        sol = reference_solve(impact_, options)
+        record_length = gear.max_steps + 1 if config.trajectory else 4097
+        sol = reference_solve(impact_, reference_options(gear.record, record_length))
     return _outcome(config, params, impact_.args, impact_.scales, impact_.v, sol)
 
 
@@ -200,19 +213,20 @@ def queue_lanes(n: int) -> int | None:
     return lanes
 
 
-def _solve_batch(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
+def _solve_batch(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> dict[str, Array]:
     """Every impact of 1-D lanes by `gear_solve_batch`: the cheap common step for every lane,
     the landing only for the lanes that need it, and a work queue for large batches (same
     results as `_solve` lane by lane)."""
-    system = ImpactSystem(config.model, config.steps_per_contact)
+    system = ImpactSystem(config.model)
 
     def start(p, v):
-        one = setup(config.model, p, v, config.steps_per_contact)
+        one = setup(config.model, p, v, steps)
         return one.args, one.scales, one.phase, one.x, one.v, one.memory
 
     args, scales, phase, x, v, memory = jax.vmap(start)(params, v0)
     lanes = queue_lanes(v0.shape[0])
-    sol = gear_solve_batch(system, x, v, phase, memory, args, config.gear_options, lanes=lanes)
+    gear = config.gear_options(jnp.asarray(steps, v0.dtype))
+    sol = gear_solve_batch(system, x, v, phase, memory, args, gear, lanes=lanes)
     return jax.vmap(functools.partial(_outcome, config))(params, args, scales, v, sol)
 
 
@@ -220,7 +234,7 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
     """The `Outcome` fields (float arrays, SI) of one solved impact."""
     model = config.model
     law = args.law
-    system = ImpactSystem(model, config.steps_per_contact)
+    system = ImpactSystem(model)
     memory = sol.memory
     # Leaving the range means moving apart (hdot < 0); an exit landed otherwise would be a
     # numerical failure, reported as undecided rather than as a negative restitution.
@@ -259,19 +273,22 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
-def _solve_differentiable(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    return _solve(config, params, v0)
+def _solve_differentiable(
+    config: ImpactConfig, params: Params, v0: Array, steps: Array
+) -> dict[str, Array]:
+    return _solve(config, params, v0, steps)
 
 
-def _solve_fwd(config, params, v0):
-    return _solve(config, params, v0), (params, v0)
+def _solve_fwd(config, params, v0, steps):
+    return _solve(config, params, v0, steps), (params, v0, steps)
 
 
 def _solve_bwd(config, residuals, cotangents):
     # Reverse mode through a while_loop is not available, and the inputs are a dozen scalars:
     # the Jacobian by forward mode (one jvp per input, batched) is the efficient way anyway.
-    params, v0 = residuals
-    jac = jax.jacfwd(functools.partial(_solve, config), argnums=(0, 1))(params, v0)
+    # The step count is a setting, not a parameter: its cotangent is zero.
+    params, v0, steps = residuals
+    jac = jax.jacfwd(lambda p, v: _solve(config, p, v, steps), argnums=(0, 1))(params, v0)
 
     def contract(path_jac):
         # Only outputs with a non-zero cotangent contribute (0 * NaN of an unused one is no
@@ -284,33 +301,41 @@ def _solve_bwd(config, residuals, cotangents):
 
     d_params = Params(*(contract({k: jac[k][0][i] for k in jac}) for i in range(len(params))))
     d_v0 = contract({k: jac[k][1] for k in jac})
-    return d_params, d_v0
+    return d_params, d_v0, jnp.zeros_like(steps)
 
 
 _solve_differentiable.defvjp(_solve_fwd, _solve_bwd)
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
-def _solve_batch_differentiable(config: ImpactConfig, params: Params, v0: Array):
-    return _solve_batch(config, params, v0)
+def _solve_batch_differentiable(config: ImpactConfig, params: Params, v0: Array, steps: Array):
+    return _solve_batch(config, params, v0, steps)
 
 
-def _solve_batch_fwd(config, params, v0):
-    return _solve_batch(config, params, v0), (params, v0)
+def _solve_batch_fwd(config, params, v0, steps):
+    return _solve_batch(config, params, v0, steps), (params, v0, steps)
 
 
 def _solve_batch_bwd(config, residuals, cotangents):
     # Lane by lane, the forward-mode Jacobian of the per-lane solve (as `_solve_bwd`).
-    params, v0 = residuals
-    return jax.vmap(functools.partial(_solve_bwd, config))((params, v0), cotangents)
+    params, v0, steps = residuals
+
+    def lane(p, v, cot):
+        return _solve_bwd(config, (p, v, steps), cot)[:2]
+
+    d_params, d_v0 = jax.vmap(lane)(params, v0, cotangents)
+    return d_params, d_v0, jnp.zeros_like(steps)
 
 
 _solve_batch_differentiable.defvjp(_solve_batch_fwd, _solve_batch_bwd)
 
 
 @functools.partial(persistent_jit, static_argnums=(0,))
-def _impact_lanes(config: ImpactConfig, params: Params, v0: Array) -> dict[str, Array]:
-    """The solve over 1-D lanes: the compiled program, one per configuration and lane count
+def _impact_lanes(
+    config: ImpactConfig, params: Params, v0: Array, steps: Array
+) -> dict[str, Array]:
+    """The solve over 1-D lanes at `steps` steps per contact time (a 0-d array of `v0`'s
+    dtype): the compiled program, one per configuration and lane count, for every step count
     (its traced program kept on disk, `jaxdem._traces`)."""
     solve = functools.partial(
         _solve_differentiable if config.autodiff == "reverse" else _solve, config
@@ -318,11 +343,11 @@ def _impact_lanes(config: ImpactConfig, params: Params, v0: Array) -> dict[str, 
     if config.trajectory:
         # A trajectory buffer written at a per-lane step index is copied whole at every step
         # under vmap; one lane after another (lax.map) writes it in place.
-        return jax.lax.map(lambda a: solve(*a), (params, v0))
+        return jax.lax.map(lambda a: solve(*a, steps), (params, v0))
     if config.solver == "gear" and config.locate_events:
         batch = _solve_batch_differentiable if config.autodiff == "reverse" else _solve_batch
-        return batch(config, params, v0)
-    return jax.vmap(solve)(params, v0)
+        return batch(config, params, v0, steps)
+    return jax.vmap(solve, in_axes=(0, 0, None))(params, v0, steps)
 
 
 @functools.partial(jax.jit, static_argnums=(0,))
@@ -346,13 +371,13 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
 
 
 @functools.partial(persistent_jit, static_argnums=(0,), outputs=(Outcome, Trajectory))
-def _impact_one(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
+def _impact_one(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> Outcome:
     """One impact of 0-d inputs: the one-lane solve and its `Outcome` in one compiled call
     (as three calls, padding, solve and unpacking, a small impact cost more in dispatch than
     in solving), its traced program kept on disk (`jaxdem._traces`: a new process, e.g. each
     `jaxdem impact`, neither traces nor compiles it again)."""
     lane = functools.partial(jnp.reshape, shape=(1,))
-    out = _impact_lanes(config, Params(*map(lane, params)), lane(v0))
+    out = _impact_lanes(config, Params(*map(lane, params)), lane(v0), steps)
     return outcome_from_arrays({k: o[0] for k, o in out.items()})
 
 
@@ -368,7 +393,7 @@ def _reshaped(shape: tuple, one: Outcome) -> Outcome:
     return jax.tree.map(lambda o: jnp.reshape(o, shape + o.shape), one)
 
 
-def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
+def _impact_batched(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> Outcome:
     """The solve over the broadcast of all inputs, run as 1-D lanes padded to their
     `lane_bucket`, so that batches of similar sizes share one compiled program. Not padded:
     trajectories (their lanes run one after another), and a call traced inside the caller's
@@ -380,12 +405,12 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array) -> Outcome:
     n = math.prod(shape)
     if n == 1:
         if shape == ():
-            return _impact_one(config, params, v0)
-        return _reshaped(shape, _impact_one(config, *_scalars(params, v0)))
+            return _impact_one(config, params, v0, steps)
+        return _reshaped(shape, _impact_one(config, *_scalars(params, v0), steps))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
     lanes = n if config.trajectory or traced else lane_bucket(n)
     params, v0 = _to_lanes(lanes, params, v0)
-    return _from_lanes(shape, _impact_lanes(config, params, v0))
+    return _from_lanes(shape, _impact_lanes(config, params, v0, steps))
 
 
 def _dtype_of(x: Any):
@@ -443,7 +468,9 @@ def impact(
     - `v0`: approach velocity at the edge of the attraction range, > 0 (m/s).
     - `model`: a registered model name (`jaxdem.model_names()`: `"elastic"`, Hertz without
       yield, and `"elastic-plastic"`, Tomas' model with eqs. 9–13) or a `jaxdem.ContactModel`.
-    - `steps_per_contact`: Gear steps per contact time (docs/model.md §4).
+    - `steps_per_contact`: Gear steps per contact time (docs/model.md §4), an integer >= 10.
+      It is a traced input of the compiled solve, as `v0` is: another step count reuses the
+      compiled program (and may be a traced scalar under the caller's `jit`).
     - `trajectory`: also return the path (t, h, ḣ, F), e.g. for force–displacement loops.
     - `**model_options`: the named model's options, e.g. Tomas' `yield_law`,
       `damping_overlap` (`jaxdem.TomasModel`), JKR's `detachment` (`jaxdem.JKRModel`), DMT's
@@ -465,16 +492,23 @@ def impact(
     """
     check_params(params)
     check_velocity(v0)
-    if not isinstance(steps_per_contact, int) or steps_per_contact < 10:
-        raise ValueError(f"steps_per_contact must be an integer >= 10, got {steps_per_contact!r}")
+    check_steps(steps_per_contact)
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     if autodiff not in ("reverse", "forward"):
         raise ValueError(f"autodiff must be 'reverse' or 'forward', got {autodiff!r}")
+    max_steps = int(max_steps)
+    if trajectory and not max_steps:
+        # The trajectory's buffers hold max_steps + 1 entries: a static length.
+        if isinstance(steps_per_contact, jax.core.Tracer):
+            raise ValueError(
+                "trajectory=True with a traced steps_per_contact needs max_steps (the "
+                "trajectory's length must be known when the solve is compiled)"
+            )
+        max_steps = default_max_steps(int(steps_per_contact))
     config = ImpactConfig(
         model=resolve_model(model, **model_options),
-        steps_per_contact=steps_per_contact,
-        max_steps=int(max_steps),
+        max_steps=max_steps,
         locate_events=bool(locate_events),
         trajectory=bool(trajectory),
         solver=solver,
@@ -483,7 +517,30 @@ def impact(
     config.model.check_params(params)
     dtype = _common_dtype(params, v0)
     params = Params(*(_as_dtype(x, dtype) for x in params))
-    return _impact_batched(config, params, _as_dtype(v0, dtype))
+    steps = _as_dtype(steps_per_contact, dtype)
+    return _impact_batched(config, params, _as_dtype(v0, dtype), steps)
+
+
+def check_steps(steps_per_contact: Any) -> None:
+    """Refuse a step count that is not an integer >= 10 (a Python or numpy integer, or a 0-d
+    integer array; a traced scalar, of any dtype, is checked for its shape only)."""
+    bad = ValueError(f"steps_per_contact must be an integer >= 10, got {steps_per_contact!r}")
+    if isinstance(steps_per_contact, bool):
+        raise bad
+    if isinstance(steps_per_contact, (int, np.integer)):
+        if steps_per_contact < 10:
+            raise bad
+        return
+    if np.ndim(steps_per_contact) != 0:
+        raise ValueError(
+            "steps_per_contact must be a scalar (one step count for the whole batch), "
+            f"got shape {np.shape(steps_per_contact)}"
+        )
+    if isinstance(steps_per_contact, jax.core.Tracer):
+        return
+    value = np.asarray(steps_per_contact)
+    if not (np.issubdtype(value.dtype, np.integer) and value >= 10):
+        raise bad
 
 
 #: `impact`'s own keywords besides the model and its options.

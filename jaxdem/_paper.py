@@ -116,18 +116,14 @@ def _fmt(x: float, digits: int = 4) -> str:
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
 def _ringing(model: str, steps_per_contact: int, max_steps: int, params: Params, v0: jax.Array):
-    config = ImpactConfig(
-        model=make_model(model),
-        steps_per_contact=steps_per_contact,
-        max_steps=max_steps,
-        trajectory=True,
-    )
+    config = ImpactConfig(model=make_model(model), max_steps=max_steps, trajectory=True)
     # The impact without the stuck test (`decide_stuck=False`): it stops only when the
     # particle leaves. One impact per call, not vmapped: under vmap the recorded buffers are
     # rewritten whole at every step (quadratic in max_steps); a scalar while-loop updates them
     # in place.
     one = setup(config.model, params, v0, steps_per_contact, decide_stuck=False)
-    sol = gear_solve(one.system, one.x, one.v, one.phase, one.memory, one.args, config.gear_options)
+    options = config.gear_options(one.args.steps)
+    sol = gear_solve(one.system, one.x, one.v, one.phase, one.memory, one.args, options)
     scales = one.scales
     return (
         sol.ts * scales.time,

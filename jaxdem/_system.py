@@ -44,11 +44,13 @@ REFERENCE_STEPS_PER_CONTACT = 16
 
 
 class ImpactArgs(NamedTuple):
-    """The traced data of one impact in internal units: the model's coefficients and the
-    contact time step."""
+    """The traced data of one impact in internal units: the model's coefficients, the contact
+    time step and the number of steps per contact time (traced too, so that a solve compiled
+    for one step count serves every other)."""
 
     law: Any
     dt_contact: Array  # contact time / steps per contact time
+    steps: Array  # steps per contact time (a float of the state's dtype)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +69,6 @@ class ImpactSystem:
     """
 
     model: ContactModel
-    steps_per_contact: int
     decide_stuck: bool = True
     n_integrands: int = 3
 
@@ -114,9 +115,7 @@ class ImpactSystem:
         return code.astype(jnp.int32)
 
     def step_size(self, phase, x, v, memory, args: ImpactArgs):
-        return self.model.step_size(
-            phase, x, v, memory, args.law, args.dt_contact, self.steps_per_contact
-        )
+        return self.model.step_size(phase, x, v, memory, args.law, args.dt_contact, args.steps)
 
     def singular_time(self, phase, x, v, memory, args: ImpactArgs):
         return self.model.singular_time(phase, x, v, memory, args.law)
@@ -161,30 +160,29 @@ def setup(
     model: ContactModel,
     params: Any,
     v0: Array,
-    steps_per_contact: int,
+    steps_per_contact: int | Array,
     decide_stuck: bool = True,
 ) -> ImpactSetup:
     """Set up one impact of `model` at approach speed `v0` (m/s): the coefficients in internal
-    units, `steps_per_contact` steps per contact time, and the start at the range edge."""
+    units, `steps_per_contact` steps per contact time (a number or a traced scalar), and the
+    start at the range edge."""
     law, scales = model.coefficients(params)
     v = v0 / scales.velocity
-    dt_contact = model.contact_time(law, v) / steps_per_contact
+    steps = jnp.asarray(steps_per_contact, jnp.result_type(v))
+    dt_contact = model.contact_time(law, v) / steps
     phase, x, memory = model.start(law)
-    system = ImpactSystem(model, steps_per_contact, decide_stuck)
-    return ImpactSetup(system, ImpactArgs(law, dt_contact), scales, phase, x, v, memory)
+    system = ImpactSystem(model, decide_stuck)
+    return ImpactSetup(system, ImpactArgs(law, dt_contact, steps), scales, phase, x, v, memory)
 
 
-def reference_options(steps_per_contact: int, record: bool, record_length: int):
-    """The diffrax reference's options for an impact: at least `REFERENCE_STEPS_PER_CONTACT`
-    steps per contact time (and per crossing of the attraction range), whatever Gear's
+def reference_options(record: bool, record_length: int):
+    """The diffrax reference's options for an impact: no step longer than the Gear step at
+    `REFERENCE_STEPS_PER_CONTACT` steps per contact time (and per crossing of the attraction
+    range; `reference_solve` passes the step at that count), whatever Gear's
     `steps_per_contact`; recording and its buffer length as Gear's."""
     from ._reference import ReferenceOptions  # diffrax is imported only when it is used
 
-    return ReferenceOptions(
-        max_step_factor=steps_per_contact / REFERENCE_STEPS_PER_CONTACT,
-        record=record,
-        record_length=record_length,
-    )
+    return ReferenceOptions(max_step_factor=1.0, record=record, record_length=record_length)
 
 
 def reference_solve(impact: ImpactSetup, options: Any):
@@ -197,13 +195,20 @@ def reference_solve(impact: ImpactSetup, options: Any):
     from ._reference import diffrax_solve
 
     system = impact.system
+    # The step bound (`ReferenceOptions.max_step_factor` times `system.step_size`) at
+    # `REFERENCE_STEPS_PER_CONTACT` steps per contact time: the reference's path does not
+    # depend on Gear's step count, nor its compiled program on the traced one.
+    law = impact.args.law
+    steps = jnp.asarray(REFERENCE_STEPS_PER_CONTACT, impact.args.steps.dtype)
+    dt_contact = system.model.contact_time(law, impact.v) / steps
+    args = ImpactArgs(law, dt_contact, steps)
     return diffrax_solve(
         system,
         impact.x,
         impact.v,
         impact.phase,
         impact.memory,
-        impact.args,
+        args,
         options,
         system.escape_energy if system.decide_stuck else None,
         int(Status.STUCK),

@@ -4,8 +4,9 @@ the same system, and the adapter that makes a contact model such a system.
 
 - `gear_solve(system, x0, v0, phase0, memory0, args, GearOptions(...)) -> GearSolution`;
 - `diffrax_solve(system, ..., ReferenceOptions(...)) -> GearSolution`;
-- `ImpactSystem(model, steps_per_contact)` and `setup(model, params, v0, steps)`, which returns
-  the system, its `ImpactArgs`, the SI `Scales` and the start of one impact;
+- `ImpactSystem(model)` and `setup(model, params, v0, steps)`, which returns the system, its
+  `ImpactArgs` (the coefficients and the step count, traced), the SI `Scales` and the start of
+  one impact;
 - `HybridSystem`, the protocol both integrators integrate.
 """
 

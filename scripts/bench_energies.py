@@ -44,7 +44,8 @@ def compiled(config, params, v0, exact: bool):
     if not exact:
         ImpactSystem.antiderivatives = None
     try:
-        return jax.jit(lambda p, v: _solve_batch(config, p, v)).lower(params, v0).compile()
+        solve = jax.jit(lambda p, v: _solve_batch(config, p, v, jnp.asarray(100.0, v.dtype)))
+        return solve.lower(params, v0).compile()
     finally:
         ImpactSystem.antiderivatives = saved
 
@@ -53,7 +54,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true")
     args = parser.parse_args()
-    config = ImpactConfig(model=make_model("elastic"), steps_per_contact=100)
+    config = ImpactConfig(model=make_model("elastic"))  # (100 steps per contact: `compiled`)
     print(
         "| lanes | quadrature impacts/s | exact impacts/s | speed-up | max abs de | max rel dW_d |"
     )

@@ -57,9 +57,16 @@ result["e"] = float(out.restitution)
 # The compiled solve alone (the call's checks, layout and outcome are the rest).
 from jaxdem._impact import ImpactConfig, _impact_lanes, _to_lanes
 from jaxdem._model import make_model
-config = ImpactConfig(model=make_model("elastic"), steps_per_contact=100)
 lanes = _to_lanes(1, p, jnp.asarray(0.5))
-result["program_ms"] = timed(lambda: _impact_lanes(config, *lanes), 40)[0] * 1e3
+config = ImpactConfig(model=make_model("elastic"))
+try:  # the step count a traced input (since the revision after ecea36a)
+    n = jnp.asarray(100.0)
+    solve = lambda: _impact_lanes(config, *lanes, n)
+    solve()
+except TypeError:  # ... or a static setting
+    config = ImpactConfig(model=make_model("elastic"), steps_per_contact=100)
+    solve = lambda: _impact_lanes(config, *lanes)
+result["program_ms"] = timed(solve, 40)[0] * 1e3
 if sys.argv[2] == "fit":
     v0 = np.geomspace(0.06, 5.0, 10)
     e = np.asarray(jaxdem.impact(p, v0, "elastic-plastic").restitution)

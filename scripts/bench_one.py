@@ -46,9 +46,16 @@ for name, (v0, model, steps) in cases.items():
     try:  # the compiled solve alone (this revision's internals)
         from jaxdem._impact import ImpactConfig, _impact_lanes, _to_lanes
         from jaxdem._model import resolve_model
-        config = ImpactConfig(model=resolve_model(model), steps_per_contact=steps)
         lanes = _to_lanes(1, p, jnp.asarray(v0))
-        result[name + " solve"] = best(lambda: _impact_lanes(config, *lanes))
+        config = ImpactConfig(model=resolve_model(model))
+        try:  # the step count a traced input (since the revision after ecea36a)
+            n = jnp.asarray(float(steps))
+            solve = lambda: _impact_lanes(config, *lanes, n)
+            solve()
+        except TypeError:  # ... or a static setting
+            config = ImpactConfig(model=resolve_model(model), steps_per_contact=steps)
+            solve = lambda: _impact_lanes(config, *lanes)
+        result[name + " solve"] = best(solve)
     except (ImportError, TypeError, AttributeError):
         pass
 print("RESULT " + json.dumps(result))

@@ -44,7 +44,8 @@ def run(lanes: int, params, v0, repeats: int):
     # Exactly `lanes` (the library picks its own, `queue_lanes`, and widens a large batch's).
     impact_module.queue_lanes = lambda n: lanes if n > lanes else None
     config = impact_module.ImpactConfig(model=make_model("elastic-plastic"))
-    solve = jax.jit(lambda p, v: impact_module._solve_batch(config, p, v))
+    steps = float(impact_module.DEFAULT_STEPS_PER_CONTACT)
+    solve = jax.jit(lambda p, v: impact_module._solve_batch(config, p, v, steps))
     out = jax.block_until_ready(solve(params, v0))
     times = []
     for _ in range(repeats):

@@ -58,9 +58,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true")
     args = parser.parse_args()
-    config = ImpactConfig(model=make_model("elastic"), steps_per_contact=STEPS)
-    per_lane = jax.jit(lambda p, v: jax.vmap(functools.partial(_solve, config))(p, v))
-    batch = jax.jit(lambda p, v: _solve_batch(config, p, v))
+    config = ImpactConfig(model=make_model("elastic"))
+    steps = float(STEPS)
+    per_lane = jax.jit(
+        lambda p, v: jax.vmap(functools.partial(_solve, config), (0, 0, None))(p, v, steps)
+    )
+    batch = jax.jit(lambda p, v: _solve_batch(config, p, v, steps))
     print(
         "| lanes | vmap impacts/s | vmap ns per lane-step | batch impacts/s | "
         "batch ns per lane-step | speed-up | max |de| |"

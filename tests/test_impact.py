@@ -131,9 +131,21 @@ def test_undamped_elastic_adhesive_impact_always_detaches_with_e_1(adhesive_unda
     ok = amplification < 1e5
     assert ok.sum() >= 15
     np.testing.assert_allclose(np.asarray(out.restitution)[ok], 1.0, atol=1e-5)
+    # The step count is a traced input of the compiled solve: 800 steps run in the fixture's
+    # program (compiled for 400), no new one.
+    from jaxdem._impact import _impact_lanes
+
+    compiled = _impact_lanes._cache_size()
     fine = jaxdem.impact(p, v0, "elastic", steps_per_contact=800)
+    assert _impact_lanes._cache_size() == compiled
     assert bool(jnp.all(fine.status == jaxdem.DETACHED))
     np.testing.assert_allclose(fine.restitution, 1.0, atol=1e-5)
+    # ... and the finer steps halve the energy error or better where it is above round-off
+    # (Gear's order is 2 or more; measured: 7.4e-12 of the amplification at 400 steps).
+    err400, err800 = np.abs(e - 1) / amplification, np.abs(np.asarray(fine.restitution) - 1)
+    err800 = err800 / amplification
+    above = err400 > 1e-13
+    assert above.sum() >= 5 and np.all(err800[above] <= 0.5 * err400[above])
 
 
 def test_limestone_sticks_at_2_mm_per_min_and_detaches_at_1_m_per_s(limestone_runs):
@@ -383,6 +395,22 @@ def test_bad_parameters_are_refused_by_the_api(name, value, word):
 def test_bad_velocity_is_refused_by_the_api(v0):
     with pytest.raises(ValueError, match="v0"):
         jaxdem.impact(jaxdem.limestone(), v0)
+
+
+@pytest.mark.parametrize("steps", [9, 400.0, True, np.array([100, 200]), jnp.asarray(1e3)])
+def test_bad_step_counts_are_refused(steps):
+    with pytest.raises(ValueError, match="steps_per_contact"):
+        jaxdem.impact(jaxdem.limestone(), 1.0, steps_per_contact=steps)
+
+
+def test_a_traced_step_count_needs_max_steps_for_a_trajectory():
+    """The trajectory's buffers are sized when the solve is compiled."""
+
+    def path(steps):
+        return jaxdem.impact(jaxdem.limestone(), 1.0, steps_per_contact=steps, trajectory=True)
+
+    with pytest.raises(ValueError, match="max_steps"):
+        jax.jit(path)(400)
 
 
 def test_bad_model_is_refused():

@@ -128,8 +128,8 @@ def test_only_plain_data_is_keyed():
     other = jaxdem.ContactModel.named("elastic-plastic", yield_law="printed")
     assert stable_repr(model) == stable_repr(same) is not None
     assert stable_repr(model) != stable_repr(other)
-    config = ImpactConfig(model=model, steps_per_contact=50)
-    assert stable_repr(config) != stable_repr(dataclasses.replace(config, steps_per_contact=51))
+    config = ImpactConfig(model=model, max_steps=5000)
+    assert stable_repr(config) != stable_repr(dataclasses.replace(config, max_steps=5001))
     assert stable_repr((("model", model), ("n", 3), ("rtol", 1e-3))) is not None
     assert stable_repr(1) != stable_repr(1.0) != stable_repr(True)
 
