@@ -58,15 +58,11 @@ def _params(cases):
 
 
 @functools.cache
-def _solver(model: str, steps: int = jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent: bool = True):
-    """The batched impact and (with `tangent`) its tangent in alpha_d, one jitted function per
-    setting (without the tangent, a program of half the size: the finer solve below)."""
+def _solver(model: str):
+    """The batched impact and its tangent in alpha_d, one jitted function per model, for every
+    step count (a traced input)."""
 
-    def solve(params, v0):
-        if not tangent:
-            out = jaxdem.impact(params, v0, model, steps_per_contact=steps, autodiff="forward")
-            return out, None
-
+    def solve(params, v0, steps):
         def e_of(alpha):
             out = jaxdem.impact(
                 params._replace(alpha_d=alpha),
@@ -85,9 +81,9 @@ def _solver(model: str, steps: int = jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent: 
     return jax.jit(solve)
 
 
-def _solve(model, cases, steps=jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent=True):
+def _solve(model, cases, steps=jaxdem.DEFAULT_STEPS_PER_CONTACT):
     params, v0 = _params(cases)
-    return params, v0, *_solver(model, steps, tangent)(params, jnp.asarray(v0))
+    return params, v0, *_solver(model)(params, jnp.asarray(v0), jnp.asarray(steps))
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -139,7 +135,7 @@ def test_every_impact_decided_and_physical(model, cases):
 def test_outcome_unchanged_with_twice_the_steps(model, cases):
     steps = jaxdem.DEFAULT_STEPS_PER_CONTACT
     params, v0, coarse, _ = _solve(model, cases, steps)
-    *_, fine, _ = _solve(model, cases, 2 * steps, tangent=False)
+    *_, fine, _ = _solve(model, cases, 2 * steps)
     e1, e2 = np.asarray(coarse.restitution), np.asarray(fine.restitution)
     near_boundary = (np.minimum(e1, e2) < 0.05) & (np.maximum(e1, e2) > 0)
     same = ~near_boundary

@@ -61,21 +61,28 @@ def _kappa(params, v0, e):
 
 
 @functools.cache
-def _solver(model, solver="gear", steps=jaxdem.DEFAULT_STEPS_PER_CONTACT, tangent=False):
-    r"""The grid's batched solve as a jitted function of $\alpha_d$ (one compilation per
-    setting, shared by the tests); with `tangent`, it also returns the forward-mode derivative
-    with respect to $\alpha_d$ (a jvp of the vmapped solve)."""
+def _solver(model, solver="gear", tangent=False):
+    r"""The grid's batched solve as a jitted function of $\alpha_d$ and the step count (one
+    compilation per setting, shared by the tests, for every step count: it is a traced input);
+    with `tangent`, it also returns the forward-mode derivative with respect to $\alpha_d$ (a
+    jvp of the vmapped solve)."""
     _, v, r, f = _axes()
 
-    def solve(alpha):
+    def solve(alpha, steps):
         params = jaxdem.limestone(alpha_d=alpha, r_eff=r, adhesion_force=f)
         return jaxdem.impact(
             params, v, model=model, solver=solver, steps_per_contact=steps, autodiff="forward"
         )
 
     if not tangent:
-        return jax.jit(solve)
-    return jax.jit(lambda x: jax.jvp(solve, (x,), (jnp.ones_like(x),)))
+        jitted = jax.jit(solve)
+    else:
+        jitted = jax.jit(lambda x, n: jax.jvp(lambda a: solve(a, n), (x,), (jnp.ones_like(x),)))
+
+    def run(alpha, steps=jaxdem.DEFAULT_STEPS_PER_CONTACT):
+        return jitted(alpha, jnp.asarray(steps))
+
+    return run
 
 
 @pytest.fixture(scope="module")
@@ -97,9 +104,14 @@ def grid():
         runs[model] = dict(
             ref=ref,
             default=default,
-            # The higher step count on the elastic-plastic model only (one compilation less):
-            # its grid holds yielding and non-yielding impacts alike.
-            high=_solver(model, steps=HIGH_STEPS)(params.alpha_d) if model == MODELS[1] else None,
+            # The higher step count on the elastic-plastic model only: its grid holds yielding
+            # and non-yielding impacts alike (the same compiled solve as `default`'s, whose
+            # step count is a traced input; its tangent is not used).
+            high=(
+                _solver(model, tangent=True)(params.alpha_d, HIGH_STEPS)[0]
+                if model == MODELS[1]
+                else None
+            ),
             d_ref=d_ref,
             d_default=d_default,
         )
