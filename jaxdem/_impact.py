@@ -561,6 +561,16 @@ def impact_options(model: str | ContactModel, steps_per_contact: int, **extra: A
     return tuple(sorted(options.items(), key=lambda item: item[0]))
 
 
+def traced_steps(options: tuple) -> tuple[np.ndarray, tuple]:
+    """An `impact_options` tuple split into its step count, as an array to pass to a compiled
+    kernel as a traced argument (one program for every count, as in `impact`), and the other,
+    static, settings."""
+    rest = dict(options)
+    steps = rest.pop("steps_per_contact")
+    check_steps(steps)
+    return np.asarray(steps), tuple(rest.items())
+
+
 def options_meta(options: tuple) -> dict[str, Any]:
     """The settings of an `impact_options` tuple as plain values (tables, JSON, fingerprints):
     the model's name and its options in place of the model."""

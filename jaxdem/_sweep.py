@@ -22,6 +22,7 @@ from ._impact import (
     impact,
     impact_options,
     options_meta,
+    traced_steps,
 )
 from ._model import ContactModel
 from ._params import PARAM_NAMES, Params, check_params, check_velocity, scale_adhesion
@@ -34,10 +35,11 @@ Array = jax.Array
 OUTCOME_COLUMNS = ("status", *OUTCOME_FIELDS, "energy_final", "n_steps")
 
 
-@functools.partial(persistent_jit, static_argnums=(2,))
-def _outcome_arrays(params: Params, v0: Array, options: tuple) -> dict[str, Array]:
-    """One batched impact (1-D lanes) as a dict of arrays; `options` are `impact`'s keywords."""
-    out = impact(params, v0, **dict(options))
+@functools.partial(persistent_jit, static_argnums=(3,))
+def _outcome_arrays(params: Params, v0: Array, steps: Array, options: tuple) -> dict[str, Array]:
+    """One batched impact (1-D lanes) as a dict of arrays at `steps` steps per contact time (a
+    traced scalar); `options` are `impact`'s other keywords."""
+    out = impact(params, v0, steps_per_contact=steps, **dict(options))
     return {
         "status": out.status,
         **{name: getattr(out, name) for name in OUTCOME_FIELDS},
@@ -224,8 +226,10 @@ def _settings(params, model, steps_per_contact, adhesion_scaling, options):
 
 
 def _kernel(static: tuple, *leaves) -> dict[str, Array]:
-    """One batched impact of flat lanes: the `Params` fields, then v0."""
-    return _outcome_arrays(Params(*leaves[:-1]), leaves[-1], static)
+    """One batched impact of flat lanes: the `Params` fields, then v0 (the step count a traced
+    argument: one compiled kernel for every count)."""
+    steps, options = traced_steps(static)
+    return _outcome_arrays(Params(*leaves[:-1]), leaves[-1], steps, options)
 
 
 def _require_zarr():

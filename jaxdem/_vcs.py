@@ -21,7 +21,7 @@ import numpy as np
 from jax import lax
 
 from ._chunks import flat_inputs, run_chunks
-from ._impact import STUCK, UNDECIDED, impact, impact_options, options_meta
+from ._impact import STUCK, UNDECIDED, impact, impact_options, options_meta, traced_steps
 from ._model import ContactModel
 from ._params import (
     Params,
@@ -236,15 +236,17 @@ def _vcs_kernel(
     params: Params,
     v_min: Array,
     v_max: Array,
+    steps: Array,
     options: tuple,
     n_scan: int,
     n_bisect: int,
 ) -> tuple[Array, ...]:
-    """`lockstep_bisection` with `jaxdem.impact` as the classifier, on 1-D lanes."""
+    """`lockstep_bisection` with `jaxdem.impact` as the classifier, on 1-D lanes, at `steps`
+    steps per contact time (traced: one compiled kernel for every count)."""
     kw = dict(options)
 
     def classify(v: Array) -> tuple[Array, Array, Array]:
-        out = impact(params, v, **kw)
+        out = impact(params, v, steps_per_contact=steps, **kw)
         return out.status == STUCK, out.status == UNDECIDED, out.valid
 
     b = _bisection(classify, v_min, v_max, n_scan, n_bisect)
@@ -253,7 +255,7 @@ def _vcs_kernel(
 
 
 #: The kernel on concrete inputs: jitted, its traced program kept on disk (`jaxdem._traces`).
-_vcs_jit = persistent_jit(_vcs_kernel, static_argnums=(3, 4, 5))
+_vcs_jit = persistent_jit(_vcs_kernel, static_argnums=(4, 5, 6))
 
 
 def critical_sticking_velocity(
@@ -294,7 +296,8 @@ def critical_sticking_velocity(
 
     Works on concrete values (sharded, chunked, validated) and under `jax.jit`/`jax.vmap`
     (traced values: one fused computation). One compiled function per static configuration
-    (model, options, `n_scan`, number of steps, lane count), reused across calls.
+    (model, options, `n_scan`, number of bisections, lane count), reused across calls and
+    across step counts (`steps_per_contact` is a traced input of the kernel).
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
@@ -319,7 +322,8 @@ def critical_sticking_velocity(
         leaves = list(params) + [lo, hi, estimate]
         shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
         flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-        res = _vcs_kernel(Params(*flat[:-3]), flat[-3], flat[-2], static, n_scan, n_bisect)
+        steps, rest = traced_steps(static)
+        res = _vcs_kernel(Params(*flat[:-3]), flat[-3], flat[-2], steps, rest, n_scan, n_bisect)
         res = [r.reshape(shape) for r in res]
         return CriticalVelocity(*res[:5], flat[-1].reshape(shape), res[5])
 
@@ -333,8 +337,10 @@ def critical_sticking_velocity(
     ratio = float(np.max(hi_flat / lo_flat))
     n_bisect = bisection_iterations(ratio, n_scan, rtol)
 
+    steps, rest = traced_steps(static)
+
     def kernel(*leaves):
-        res = _vcs_jit(Params(*leaves[:-2]), leaves[-2], leaves[-1], static, n_scan, n_bisect)
+        res = _vcs_jit(Params(*leaves[:-2]), leaves[-2], leaves[-1], steps, rest, n_scan, n_bisect)
         return dict(zip(_VCS_FIELDS, res, strict=True))
 
     out = run_chunks(

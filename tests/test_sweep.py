@@ -216,6 +216,21 @@ def test_vcs_against_scipy(elastic, i, j):
     assert not _scipy_stuck(RADII[j], ALPHAS[i], v * (1 + 3 * RTOL))
 
 
+def test_another_step_count_reuses_the_compiled_search(elastic):
+    """The step count is a traced input of the v_cs kernel: twice the steps run in the
+    fixture's program, and v_cs is converged in the step count (within the bisection's
+    tolerance of the fixture's)."""
+    from jaxdem._vcs import VCS_STEPS_PER_CONTACT, _vcs_jit
+
+    compiled = _vcs_jit._cache_size()
+    fine = critical_sticking_velocity(
+        grid_params(), model="elastic", rtol=RTOL, steps_per_contact=2 * VCS_STEPS_PER_CONTACT
+    )
+    assert _vcs_jit._cache_size() == compiled
+    assert np.all(np.asarray(fine.status) == VCS_OK)
+    np.testing.assert_allclose(fine.v_cs, elastic.v_cs, rtol=2 * RTOL)
+
+
 def test_jit_vmap_over_parameters(elastic):
     def vcs(alpha):
         p = jaxdem.limestone(r_eff=RADII[2], alpha_d=alpha)
