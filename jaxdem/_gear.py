@@ -559,7 +559,8 @@ def gear_solve(
 
     Returns the final state and the integrals of `system.integrands` along the path (from
     `system.antiderivatives` where the system has them, else by 3-point Gauss–Legendre on each
-    step's Taylor polynomial). Pure and jittable; `system` and `options` are static.
+    step's Taylor polynomial). Pure and jittable; `system` and `options` are static (but for
+    `options.max_steps` and `options.grading_width`, which may be traced scalars).
     """
     dtype = jnp.result_type(x0, v0)
     x0 = jnp.asarray(x0, dtype)

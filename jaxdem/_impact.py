@@ -470,7 +470,9 @@ def impact(
       yield, and `"elastic-plastic"`, Tomas' model with eqs. 9–13) or a `jaxdem.ContactModel`.
     - `steps_per_contact`: Gear steps per contact time (docs/model.md §4), an integer >= 10.
       It is a traced input of the compiled solve, as `v0` is: another step count reuses the
-      compiled program (and may be a traced scalar under the caller's `jit`).
+      compiled program (and may be a traced scalar under the caller's `jit`). Not with
+      `trajectory=True` and no `max_steps`: the trajectory's length, `max_steps + 1`, follows
+      the count there, so each count compiles its own.
     - `trajectory`: also return the path (t, h, ḣ, F), e.g. for force–displacement loops.
     - `**model_options`: the named model's options, e.g. Tomas' `yield_law`,
       `damping_overlap` (`jaxdem.TomasModel`), JKR's `detachment` (`jaxdem.JKRModel`), DMT's
@@ -548,10 +550,11 @@ IMPACT_KEYWORDS = ("trajectory", "locate_events", "max_steps", "solver", "autodi
 
 
 def impact_options(model: str | ContactModel, steps_per_contact: int, **extra: Any) -> tuple:
-    """`impact`'s keywords as a sorted tuple (a static `jit` argument), the model resolved to
-    an instance with its options (every keyword that is not one of `impact`'s own: e.g.
-    `yield_law`, `damping_overlap` for Tomas' law), so that equal settings share one compiled
-    function."""
+    """`impact`'s keywords as a sorted tuple, the model resolved to an instance with its
+    options (every keyword that is not one of `impact`'s own: e.g. `yield_law`,
+    `damping_overlap` for Tomas' law), so that equal settings share one compiled function. The
+    step count is in it, for the settings a table records; `traced_steps` splits it off before
+    the rest becomes a static `jit` argument."""
     model_options = {k: extra.pop(k) for k in list(extra) if k not in IMPACT_KEYWORDS}
     options = {
         "model": resolve_model(model, **model_options),

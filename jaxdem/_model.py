@@ -170,8 +170,9 @@ class ContactModel(abc.ABC):
         """The stuck criterion: an upper bound on the energy with which the particle can ever
         reach the exit of the range. Negative means stuck for good."""
 
-    def step_size(self, phase, x, v, memory, coeffs, dt_contact: Array, steps: int) -> Array:
-        """The base step of `phase`; by default the contact time over `steps`."""
+    def step_size(self, phase, x, v, memory, coeffs, dt_contact: Array, steps: Array) -> Array:
+        """The base step of `phase`; by default the contact time over `steps` (the steps per
+        contact time, a traced float: `dt_contact` is the contact time over it)."""
         return dt_contact * jnp.ones_like(x)
 
     def singular_time(self, phase, x, v, memory, coeffs) -> Array:

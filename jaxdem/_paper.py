@@ -122,7 +122,7 @@ def _ringing(model: str, steps_per_contact: int, max_steps: int, params: Params,
     # rewritten whole at every step (quadratic in max_steps); a scalar while-loop updates them
     # in place.
     one = setup(config.model, params, v0, steps_per_contact, decide_stuck=False)
-    options = config.gear_options(one.args.steps)
+    options = config.gear_options(steps_per_contact)  # (a static count: the buffers' length)
     sol = gear_solve(one.system, one.x, one.v, one.phase, one.memory, one.args, options)
     scales = one.scales
     return (

@@ -39,7 +39,8 @@ class Status(enum.IntEnum):
 #: `Status` code → name, for tables and messages.
 STATUS_NAMES = {int(s): s.label for s in Status}
 
-#: The reference takes at least this many steps per contact time (`max_step_factor`).
+#: The reference takes at least this many steps per contact time: `reference_solve` gives it
+#: the system's step at this count, which `max_step_factor` (1) bounds its steps by.
 REFERENCE_STEPS_PER_CONTACT = 16
 
 
@@ -69,8 +70,10 @@ class ImpactSystem:
     """
 
     model: ContactModel
-    decide_stuck: bool = True
-    n_integrands: int = 3
+    # (keyword-only: the second positional field was the step count until it became traced,
+    # `ImpactArgs.steps`; an old `ImpactSystem(model, 400)` is refused, not misread)
+    decide_stuck: bool = dataclasses.field(default=True, kw_only=True)
+    n_integrands: int = dataclasses.field(default=3, kw_only=True)
 
     @property
     def n_guards(self) -> int:
@@ -171,15 +174,17 @@ def setup(
     steps = jnp.asarray(steps_per_contact, jnp.result_type(v))
     dt_contact = model.contact_time(law, v) / steps
     phase, x, memory = model.start(law)
-    system = ImpactSystem(model, decide_stuck)
+    system = ImpactSystem(model, decide_stuck=decide_stuck)
     return ImpactSetup(system, ImpactArgs(law, dt_contact, steps), scales, phase, x, v, memory)
 
 
 def reference_options(record: bool, record_length: int):
-    """The diffrax reference's options for an impact: no step longer than the Gear step at
-    `REFERENCE_STEPS_PER_CONTACT` steps per contact time (and per crossing of the attraction
-    range; `reference_solve` passes the step at that count), whatever Gear's
-    `steps_per_contact`; recording and its buffer length as Gear's."""
+    """The diffrax reference's options for an impact, for `reference_solve`: no step longer
+    than the Gear step at `REFERENCE_STEPS_PER_CONTACT` steps per contact time (and per crossing
+    of the attraction range), whatever Gear's `steps_per_contact`; recording and its buffer
+    length as Gear's. The bound is `max_step_factor = 1` times `system.step_size` at the
+    `ImpactArgs` that `reference_solve` passes (those of that step count): calling
+    `diffrax_solve` directly with `setup`'s own args instead bounds the steps at Gear's count."""
     from ._reference import ReferenceOptions  # diffrax is imported only when it is used
 
     return ReferenceOptions(max_step_factor=1.0, record=record, record_length=record_length)

@@ -299,6 +299,11 @@ def critical_sticking_velocity(
     (model, options, `n_scan`, number of bisections, lane count), reused across calls and
     across step counts (`steps_per_contact` is a traced input of the kernel).
     """
+    if "trajectory" in options:
+        raise ValueError(
+            "critical_sticking_velocity() records no trajectories; call "
+            "impact(..., trajectory=True)"
+        )
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
     if not isinstance(n_scan, int) or n_scan < 2:

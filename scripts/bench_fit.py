@@ -52,7 +52,9 @@ a = captured["args"]
 from jax._src import core
 def size(j):
     return sum(1 + sum(size(s) for s in core.jaxprs_in_params(q.params)) for q in j.eqns)
-jaxpr = jax.make_jaxpr(lambda *x: inner._fun(a[0], a[1], *x, a[6]))(*a[2:6])
+# (config, names, the arrays ..., max_iter: the arrays are 4 before the traced step count, 5
+# since)
+jaxpr = jax.make_jaxpr(lambda *x: inner._fun(a[0], a[1], *x, a[-1]))(*a[2:-1])
 truth_values = np.array([0.3, -2.64e-9, 300e6])
 print("RESULT " + json.dumps(dict(
     first=first, second=second, iterations=int(fit.iterations), converged=bool(fit.converged),

@@ -403,6 +403,15 @@ def test_bad_step_counts_are_refused(steps):
         jaxdem.impact(jaxdem.limestone(), 1.0, steps_per_contact=steps)
 
 
+def test_the_old_impact_system_signature_is_refused():
+    """`ImpactSystem(model, steps)` was the signature while the step count was static: its second
+    argument would now be read as `decide_stuck`, so it is refused."""
+    from jaxdem.integrate import ImpactSystem
+
+    with pytest.raises(TypeError):
+        ImpactSystem(jaxdem.ContactModel.named("elastic"), 400)
+
+
 def test_a_traced_step_count_needs_max_steps_for_a_trajectory():
     """The trajectory's buffers are sized when the solve is compiled."""
 

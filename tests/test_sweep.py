@@ -231,6 +231,14 @@ def test_another_step_count_reuses_the_compiled_search(elastic):
     np.testing.assert_allclose(fine.v_cs, elastic.v_cs, rtol=2 * RTOL)
 
 
+def test_trajectories_are_refused_by_the_searches_and_sweeps():
+    """Neither records a path: asked to, each says so (before anything is compiled)."""
+    with pytest.raises(ValueError, match="trajectories"):
+        critical_sticking_velocity(grid_params(), model="elastic", trajectory=True)
+    with pytest.raises(ValueError, match="trajectories"):
+        sweep(grid_params(), 1.0, "elastic", trajectory=True)
+
+
 def test_jit_vmap_over_parameters(elastic):
     def vcs(alpha):
         p = jaxdem.limestone(r_eff=RADII[2], alpha_d=alpha)
