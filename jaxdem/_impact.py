@@ -187,8 +187,8 @@ def _solve(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> dic
             gear,
         )
     else:
-        record_length = gear.max_steps + 1 if config.trajectory else 4097
-        sol = reference_solve(impact_, reference_options(gear.record, record_length))
+        # (a trajectory's max_steps is static, set by `impact`; without one the length is unused)
+        sol = reference_solve(impact_, reference_options(gear.record, config.max_steps + 1))
     return _outcome(config, params, impact_.args, impact_.scales, impact_.v, sol)
 
 
