@@ -32,6 +32,13 @@ def run_child(code: str, env: dict, *argv: str, tree: pathlib.Path | None = None
     return json.loads(line[len("RESULT ") :])
 
 
+def caches_off(env: dict) -> dict:
+    """`env` with jaxdem's compilation and trace caches off (a cold first call in the child)."""
+    env = dict(env, JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    return env
+
+
 @contextlib.contextmanager
 def checkout(revision: str) -> Iterator[pathlib.Path]:
     """A `git worktree` of `revision` in a temporary folder, removed afterwards."""

@@ -21,7 +21,7 @@ import contextlib
 import os
 import pathlib
 
-from _children import ROOT, checkout, run_child
+from _children import ROOT, caches_off, checkout, run_child
 
 CHILD = r"""
 import json, os, time
@@ -64,9 +64,7 @@ print("RESULT " + json.dumps(dict(
 
 
 def child(tree: pathlib.Path, float32: bool) -> dict:
-    env = dict(os.environ, BENCH_FLOAT32="1" if float32 else "0")
-    env.update(JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env = caches_off(dict(os.environ, BENCH_FLOAT32="1" if float32 else "0"))
     return run_child(CHILD, env, tree=tree)
 
 

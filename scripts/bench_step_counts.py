@@ -20,7 +20,7 @@ import pathlib
 import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _children import ROOT, checkout, run_child  # noqa: E402
+from _children import ROOT, caches_off, checkout, run_child  # noqa: E402
 
 STEPS = (100, 200, 400, 800, 1600)
 
@@ -44,9 +44,7 @@ print("RESULT " + json.dumps(result))
 
 
 def child(tree: pathlib.Path) -> dict:
-    env = dict(os.environ, JAXDEM_COMPILATION_CACHE="off", JAXDEM_TRACE_CACHE="off")
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    return run_child(CHILD, env, tree=tree)
+    return run_child(CHILD, caches_off(dict(os.environ)), tree=tree)
 
 
 def main() -> None:
