@@ -313,6 +313,7 @@ def critical_sticking_velocity(
         raise ValueError(f"search_range must be (a, b) with 0 < a < b, got {search_range!r}")
     check_params(params)
     static = impact_options(model, steps_per_contact, **options)
+    steps, rest = traced_steps(static)  # the kernels' traced step count, their static rest
     params, estimate = _scaled_estimate(dict(static)["model"], params, adhesion_scaling)
     dict(static)["model"].check_params(params)
     lo = factor_lo * estimate if v_min is None else jnp.asarray(v_min, float)
@@ -327,7 +328,6 @@ def critical_sticking_velocity(
         leaves = list(params) + [lo, hi, estimate]
         shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
         flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-        steps, rest = traced_steps(static)
         res = _vcs_kernel(Params(*flat[:-3]), flat[-3], flat[-2], steps, rest, n_scan, n_bisect)
         res = [r.reshape(shape) for r in res]
         return CriticalVelocity(*res[:5], flat[-1].reshape(shape), res[5])
@@ -341,8 +341,6 @@ def critical_sticking_velocity(
         )
     ratio = float(np.max(hi_flat / lo_flat))
     n_bisect = bisection_iterations(ratio, n_scan, rtol)
-
-    steps, rest = traced_steps(static)
 
     def kernel(*leaves):
         res = _vcs_jit(Params(*leaves[:-2]), leaves[-2], leaves[-1], steps, rest, n_scan, n_bisect)
