@@ -16,6 +16,16 @@ different batch is refused, never mixed in.
 made per block on demand, results handed to a store (a `Checkpoint`, or the Zarr store of
 `jaxdem._datasets.ZarrGrid`) and, if asked, not kept in memory.
 
+**Host threads.** XLA:CPU runs a Gear solve on one core: its loop is a sequence of kernels,
+one after another. On the CPU with one device, a large concrete batch is therefore split into
+`threads_for(n)` interleaved parts (lane `i` in part `i mod parts`, so that each part gets a
+like mix of impacts), one compiled call per part, run at once from host threads
+(`run_parts`; XLA runs calls from different threads side by side), and put back in order.
+Every lane's solve is independent of the others in its batch, so the outcome is the same. A
+part gets at least `THREAD_MIN_LANES` lanes; `JAXDEM_THREADS` sets the number of threads (1:
+one), which is otherwise the number of cores this process may run on; a batch started from
+any thread but the main one runs in one call (its caller spreads the work over threads).
+
 The numerical kernels import nothing from here; `tqdm` is imported lazily.
 """
 
@@ -26,6 +36,7 @@ import json
 import os
 import pathlib
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -41,6 +52,56 @@ Array = jax.Array
 BATCH_AXIS = "batch"
 
 MANIFEST = "manifest.json"
+
+#: A batch is split over host threads only where each part gets at least this many lanes:
+#: below it a Gear step costs little more for more lanes, and a second thread gains little
+#: (`scripts/bench_threads.py`).
+THREAD_MIN_LANES = 128
+
+
+def host_threads() -> int:
+    """The number of host threads a concrete batch may be split over: `JAXDEM_THREADS` if set
+    (a whole number >= 1; 1 runs every batch in one call), else the CPU cores this process may
+    run on; 1 where JAX's default backend is not the CPU, where it has several devices (a
+    batch is sharded over them instead), and in any thread but the main one (a caller that
+    runs jaxdem from threads spreads the work itself, as `jaxdem.paper.fig5_data` does)."""
+    value = os.environ.get("JAXDEM_THREADS", "").strip()
+    if value:
+        try:
+            threads = int(value)
+        except ValueError:
+            threads = 0
+        if threads < 1:
+            raise ValueError(f"JAXDEM_THREADS must be a whole number >= 1, got {value!r}")
+    else:
+        try:
+            threads = len(os.sched_getaffinity(0))
+        except AttributeError:  # pragma: no cover - not on Linux
+            threads = os.cpu_count() or 1
+    if threads == 1 or threading.current_thread() is not threading.main_thread():
+        return 1
+    if jax.default_backend() != "cpu" or jax.device_count() != 1:
+        return 1
+    return threads
+
+
+def threads_for(n: int) -> int:
+    """How many parts a concrete batch of `n` lanes runs in (`host_threads`, at most one per
+    `THREAD_MIN_LANES` lanes)."""
+    return max(1, min(host_threads(), int(n) // THREAD_MIN_LANES))
+
+
+def run_parts(fun: Callable[[Any], Any], parts: Sequence[Any]) -> list[Any]:
+    """`[fun(p) for p in parts]`, the parts run at once from host threads (one alone runs
+    here). Each call is dispatched and finished (`block_until_ready`) in its thread; an error
+    in any part is raised here."""
+
+    if len(parts) == 1:
+        return [fun(parts[0])]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(parts), thread_name_prefix="jaxdem-part") as pool:
+        return list(pool.map(lambda part: jax.block_until_ready(fun(part)), parts))
 
 
 def batch_sharding(devices: Sequence[Any] | None = None) -> NamedSharding:
@@ -113,6 +174,20 @@ def lane_bucket(n: int, multiple: int = 1) -> int:
     else:
         lanes = n
     return -(-lanes // multiple) * multiple
+
+
+def interleave(parts: Sequence[dict[str, np.ndarray]], n: int) -> dict[str, np.ndarray]:
+    """The `n` lanes of a batch from its interleaved `parts` (lane `i` is lane `i // len(parts)`
+    of part `i % len(parts)`; a part's lanes beyond its share are padding, dropped)."""
+    count = len(parts)
+    out = {}
+    for name in parts[0]:
+        first = parts[0][name]
+        whole = np.empty((n,) + first.shape[1:], first.dtype)
+        for i, p in enumerate(parts):
+            whole[i::count] = p[name][: len(range(i, n, count))]
+        out[name] = whole
+    return out
 
 
 def chunk_layout(n: int, chunk_size: int | None, n_devices: int) -> tuple[int, int]:
@@ -236,6 +311,17 @@ def run_chunks(
     return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
 
 
+def _run_block(kernel, leaves: list, k: int, n_parts: int, size: int, sharding) -> dict:
+    """One block of `run_blocks`: its `k` lanes in `n_parts` interleaved parts of `size`
+    (padded) lanes, one kernel call each, the parts at once from host threads (`run_parts`)."""
+
+    def part(i: int) -> dict:
+        return kernel(*[shard_batch(pad(x[i::n_parts], size), sharding) for x in leaves])
+
+    outs = run_parts(part, range(n_parts))
+    return interleave([{name: to_host(v) for name, v in o.items()} for o in outs], k)
+
+
 def run_blocks(
     kernel: Callable[..., dict[str, Array]],
     leaves_of: Callable[[int], Sequence[np.ndarray]],
@@ -250,7 +336,8 @@ def run_blocks(
     """Run `kernel` over blocks of lanes, `sizes[c]` lanes in block `c`, whose host inputs are
     `leaves_of(c)`; each block is padded to the largest (to its `lane_bucket`, a multiple of
     the device count), so one compiled function serves them all, and other batches of a
-    similar size.
+    similar size. On the CPU with one device a block runs in `threads_for` interleaved parts
+    (each padded so), at once from host threads (module docstring).
 
     `store` (a `Checkpoint`, or anything with its `done()`, `load(c)` and `save(c, part)`)
     receives every finished block at once and supplies the blocks an earlier run finished;
@@ -258,7 +345,9 @@ def run_blocks(
     """
     sharding = batch_sharding(devices)
     n_devices = sharding.mesh.size
-    size = lane_bucket(max(sizes), n_devices)
+    # One device: each block in interleaved parts run from host threads (module docstring).
+    n_parts = threads_for(max(sizes)) if n_devices == 1 else 1
+    size = lane_bucket(-(-max(sizes) // n_parts), n_devices)
     done: set[int] = set() if store is None else set(store.done())
     if done and jax.process_index() == 0:
         sys.stderr.write(
@@ -272,9 +361,7 @@ def run_blocks(
             if keep:
                 parts.append(store.load(c))
             continue
-        leaves = [shard_batch(pad(np.asarray(x), size), sharding) for x in leaves_of(c)]
-        out = kernel(*leaves)
-        part = {name: to_host(v)[:k] for name, v in out.items()}
+        part = _run_block(kernel, [np.asarray(x) for x in leaves_of(c)], k, n_parts, size, sharding)
         if store is not None and jax.process_index() == 0:
             store.save(c, part)
         if keep:

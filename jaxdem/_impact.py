@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._chunks import lane_bucket
+from ._chunks import lane_bucket, run_parts, threads_for
 from ._gear import GearOptions, gear_solve, gear_solve_batch
 from ._model import ContactModel, resolve_model
 from ._params import Params, check_params, check_velocity
@@ -382,6 +382,39 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
     return outcome_from_arrays({k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()})
 
 
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _to_parts(parts: int, lanes: int, params: Params, v0: Array) -> tuple:
+    """Every input broadcast together and flattened, dealt into `parts` interleaved parts
+    (lane `i` to part `i % parts`), each padded to `lanes` with copies of its last lane: a
+    `(Params, v0)` pair per part."""
+    leaves = list(params) + [v0]
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
+    n = math.prod(shape)
+    share = -(-n // parts)
+    flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
+    # (share, parts) with lane i at [i // parts, i % parts]; the short parts' last entry is an
+    # edge copy (past lane n - 1, so `_from_parts` drops it).
+    dealt = [jnp.pad(x, (0, share * parts - n), mode="edge").reshape(share, parts).T for x in flat]
+    dealt = [jnp.pad(x, ((0, 0), (0, lanes - share)), mode="edge") for x in dealt]
+    return tuple((Params(*[x[i] for x in dealt[:-1]]), dealt[-1][i]) for i in range(parts))
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _from_parts(shape: tuple, outs: tuple) -> Outcome:
+    """The `Outcome` of the lanes `_to_parts` dealt out, back in their order and in the inputs'
+    broadcast `shape`."""
+    n = math.prod(shape)
+    parts, share = len(outs), -(-n // len(outs))
+
+    def gather(*arrays):
+        stacked = jnp.stack([a[:share] for a in arrays], axis=1)  # (share, parts, ...)
+        return stacked.reshape((share * parts,) + stacked.shape[2:])[:n].reshape(
+            shape + stacked.shape[2:]
+        )
+
+    return outcome_from_arrays({k: gather(*(o[k] for o in outs)) for k in outs[0]})
+
+
 @functools.partial(persistent_jit, static_argnums=(0,), outputs=(Outcome, Trajectory))
 def _impact_one(config: ImpactConfig, params: Params, v0: Array, steps: Array) -> Outcome:
     """One impact of 0-d inputs: the one-lane solve and its `Outcome` in one compiled call
@@ -421,6 +454,15 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array, steps: Arra
             return _impact_one(config, params, v0, steps)
         return _reshaped(shape, _impact_one(config, *_scalars(params, v0), steps))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
+    parts = 1 if traced else threads_for(n)
+    if parts > 1:
+        # Interleaved parts, one compiled call each, run at once from host threads
+        # (`jaxdem._chunks.run_parts`): XLA:CPU runs one call on one core.
+        share = -(-n // parts)
+        lanes = share if config.lanes_in_turn else lane_bucket(share)
+        pieces = _to_parts(parts, lanes, params, v0)
+        outs = run_parts(lambda piece: _impact_lanes(config, *piece, steps), pieces)
+        return _from_parts(shape, tuple(outs))
     lanes = n if config.lanes_in_turn or traced else lane_bucket(n)
     params, v0 = _to_lanes(lanes, params, v0)
     return _from_lanes(shape, _impact_lanes(config, params, v0, steps))
@@ -477,7 +519,10 @@ def impact(
 
     - `params`: a `jaxdem.Params` (e.g. `jaxdem.limestone()`), SI units. Its fields and `v0` may
       be arrays: they broadcast together and every element is one impact (Gear's run together as
-      one batch, the reference's one after another; the outcome has the broadcast shape).
+      one batch, the reference's one after another; the outcome has the broadcast shape). On the
+      CPU a large concrete batch (256 impacts or more) runs in interleaved parts at once from
+      host threads, one per core (`JAXDEM_THREADS` sets the number; 1: one), with the same
+      outcome: XLA:CPU runs a compiled solve on one core.
     - `v0`: approach velocity at the edge of the attraction range, > 0 (m/s).
     - `model`: a registered model name (`jaxdem.model_names()`: `"elastic"`, Hertz without
       yield, and `"elastic-plastic"`, Tomas' model with eqs. 9–13) or a `jaxdem.ContactModel`.

@@ -4,7 +4,9 @@ The anchor integrates 4096 elastic adhesive impacts (limestone, R_eff = 0.3 um, 
 v0 log-spaced from 0.01 to 1 m/s) one after another on one core, fixed step, no event landing.
 This script builds it with the C compiler it finds (cc, gcc or clang; it says so when there is
 none), runs it at 1000 steps per contact time, and runs jaxdem on the same 4096 impacts at its
-default accuracy (400 steps per contact with event landing), batched, in float64. Both
+default accuracy (400 steps per contact with event landing), batched, in float64: as
+`jaxdem.impact` runs it (split over the machine's cores, `jaxdem._chunks`), and in one
+thread, core for core against the anchor. Both
 restitutions are compared with a reference solve (jaxdem at 1600 steps), so the speeds are read
 beside the accuracies they buy.
 
@@ -48,32 +50,40 @@ def run_anchor(exe: pathlib.Path, steps: int) -> float:
     return float(re.search(r"([0-9.e+]+) impacts/s", out).group(1))
 
 
-def run_jaxdem(n: int) -> tuple[float, float]:
-    """Impacts per second of jaxdem on the anchor's impacts (batched, float64), and the largest
-    difference of e from jaxdem at 1600 steps per contact."""
+def run_jaxdem(n: int) -> tuple[dict[str, float], float]:
+    """Impacts per second of jaxdem on the anchor's impacts (batched, float64), by the number
+    of threads, and the largest difference of e from jaxdem at 1600 steps per contact."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
     import jaxdem
+    from jaxdem._chunks import threads_for
 
     v0 = 0.01 * 100.0 ** (np.arange(n) / (n - 1))
     p = jaxdem.limestone(alpha_d=0.2)
-    jaxdem.impact(p, v0, "elastic").restitution.block_until_ready()  # compile
-    best = np.inf
-    for _ in range(3):
-        t = time.perf_counter()
-        out = jaxdem.impact(p, v0, "elastic")
-        out.restitution.block_until_ready()
-        best = min(best, time.perf_counter() - t)
+    rates = {}
+    # jaxdem's default (a batch split over the cores, `jaxdem._chunks`), then one thread: core
+    # for core against the anchor's one.
+    for threads in (str(threads_for(n)), "1"):
+        os.environ["JAXDEM_THREADS"] = threads
+        jaxdem.impact(p, v0, "elastic").restitution.block_until_ready()  # compile
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            out = jaxdem.impact(p, v0, "elastic")
+            out.restitution.block_until_ready()
+            best = min(best, time.perf_counter() - t)
+        rates[threads] = n / best
+        print(
+            f"  jaxdem, 400 steps/contact with event landing: {n} impacts in {best:.3f} s, "
+            f"{n / best:.3g} impacts/s ({threads} thread{'s' * (threads != '1')} of "
+            f"{os.cpu_count()} cores), steps/impact {np.asarray(out.n_steps).mean():.0f}"
+        )
+    os.environ.pop("JAXDEM_THREADS")
     fine = jaxdem.impact(p, v0, "elastic", steps_per_contact=1600)
     e, e_ref = np.asarray(out.restitution), np.asarray(fine.restitution)
     both = np.asarray(out.detached) & np.asarray(fine.detached)
-    print(
-        f"  jaxdem, 400 steps/contact with event landing: {n} impacts in {best:.3f} s, "
-        f"{n / best:.3g} impacts/s ({os.cpu_count()} cores), "
-        f"steps/impact {np.asarray(out.n_steps).mean():.0f}"
-    )
-    return n / best, float(np.max(np.abs(e - e_ref)[both]))
+    return rates, float(np.max(np.abs(e - e_ref)[both]))
 
 
 def main() -> None:
@@ -82,8 +92,12 @@ def main() -> None:
     args = parser.parse_args()
     exe = build_anchor()
     c_rate = run_anchor(exe, 1000) if exe is not None else float("nan")
-    rate, err = run_jaxdem(256 if args.smoke else 4096)
-    print(f"jaxdem / C anchor (1000 steps/contact): {rate / c_rate:.2f}x the impacts/s")
+    rates, err = run_jaxdem(256 if args.smoke else 4096)
+    for threads, rate in rates.items():
+        print(
+            f"jaxdem ({threads} thread{'s' * (threads != '1')}) / C anchor (1 core, 1000 "
+            f"steps/contact): {rate / c_rate:.2f}x the impacts/s"
+        )
     print(
         f"jaxdem |e - e(1600 steps)| <= {err:.1e}; the anchor's error at 1000 steps: ~5e-5 "
         "(docs/model.md §4: a fixed-step Gear loses its order at the phase boundaries)"

@@ -296,6 +296,58 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
         np.testing.assert_array_equal(getattr(part, name), getattr(out, name)[:33], err_msg=name)
 
 
+def test_a_batch_split_over_host_threads_is_the_same_batch(limestone_runs, monkeypatch):
+    """On the CPU a large concrete batch runs in interleaved parts, one compiled call each,
+    from host threads (`jaxdem._chunks.run_parts`). Here the fixture's 20 impacts twice: 40
+    lanes in two parts of 20, each run in the fixture's compiled 64-lane program (no new one)
+    in a thread of its own, and every outcome bit for bit the fixture's, lane for lane (each
+    lane's solve is independent of the others in its batch: sticking, bouncing, yielding)."""
+    import threading
+
+    from jaxdem import _chunks, _impact
+    from jaxdem._impact import _impact_lanes
+
+    model, (alpha, v0, out) = limestone_runs
+    monkeypatch.setattr(_chunks, "THREAD_MIN_LANES", 8)
+    monkeypatch.setenv("JAXDEM_THREADS", "2")
+    split, where = [], []
+
+    def spy(fun, parts):
+        split.append(len(parts))
+        return _chunks.run_parts(
+            lambda part: (where.append(threading.current_thread()), fun(part))[1], parts
+        )
+
+    monkeypatch.setattr(_impact, "run_parts", spy)
+    twice = jaxdem.limestone(alpha_d=jnp.asarray(np.concatenate([alpha, alpha])))
+    compiled = _impact_lanes._cache_size()
+    both = jaxdem.impact(twice, jnp.asarray(np.concatenate([v0, v0])), model)
+    assert split == [2] and len(where) == 2
+    assert not any(t is threading.main_thread() for t in where)
+    assert _impact_lanes._cache_size() == compiled
+    for name in both._fields:
+        if name == "trajectory":
+            continue
+        whole = np.asarray(getattr(both, name))
+        one = np.asarray(getattr(out, name))
+        np.testing.assert_array_equal(whole, np.concatenate([one, one]), err_msg=name)
+    # One thread, or a batch started from another thread than the main one: one call.
+    monkeypatch.setenv("JAXDEM_THREADS", "1")
+    assert _chunks.threads_for(10_000) == 1
+    monkeypatch.setenv("JAXDEM_THREADS", "3")
+    assert _chunks.threads_for(24) == 3 and _chunks.threads_for(23) == 2
+    assert _chunks.threads_for(7) == 1
+    elsewhere = []
+    worker = threading.Thread(target=lambda: elsewhere.append(_chunks.threads_for(10_000)))
+    worker.start()
+    worker.join()
+    assert elsewhere == [1]
+    for bad in ("0", "-2", "two", "1.5"):
+        monkeypatch.setenv("JAXDEM_THREADS", bad)
+        with pytest.raises(ValueError, match="JAXDEM_THREADS"):
+            _chunks.host_threads()
+
+
 @pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
 def test_grad_of_restitution_matches_central_difference(model):
     p = jaxdem.limestone(alpha_d=0.3)

@@ -249,6 +249,36 @@ def test_another_tolerance_reuses_the_compiled_search_and_refines_its_bracket(el
     assert np.all(np.sqrt(upper / lower) - 1 <= RTOL / 4)
 
 
+def test_a_search_split_over_host_threads_is_the_same_search(elastic, monkeypatch):
+    """On the CPU a block of lanes runs in interleaved parts from host threads
+    (`jaxdem._chunks.run_blocks`). Here the fixture's grid twice: 40 lanes in two parts of 20,
+    each in the fixture's compiled 64-lane search (no new one): the same v_cs, brackets and
+    statuses as the fixture's, lane for lane."""
+    from jaxdem import _chunks
+    from jaxdem._vcs import _vcs_jit
+
+    monkeypatch.setattr(_chunks, "THREAD_MIN_LANES", 8)
+    monkeypatch.setenv("JAXDEM_THREADS", "2")
+    split = []
+
+    def spy(fun, parts):
+        split.append(len(parts))
+        return run_parts(fun, parts)
+
+    run_parts = _chunks.run_parts
+    monkeypatch.setattr(_chunks, "run_parts", spy)
+    twice = jaxdem.limestone(r_eff=RADII[None, :], alpha_d=np.tile(ALPHAS, 2)[:, None])
+    compiled = _vcs_jit._cache_size()
+    both = critical_sticking_velocity(twice, model="elastic", rtol=RTOL)
+    assert split == [2]
+    assert _vcs_jit._cache_size() == compiled
+    for name in ("v_cs", "lower", "upper", "status"):
+        one = np.asarray(getattr(elastic, name))
+        np.testing.assert_array_equal(
+            np.asarray(getattr(both, name)), np.concatenate([one, one]), err_msg=name
+        )
+
+
 def test_trajectories_are_refused_by_the_searches_and_sweeps():
     """Neither records a path: asked to, each says so (before anything is compiled)."""
     with pytest.raises(ValueError, match="trajectories"):
