@@ -22,15 +22,19 @@ one after another. On the CPU with one device, a large concrete batch is therefo
 like mix of impacts), one compiled call per part, run at once from host threads
 (`run_parts`; XLA runs calls from different threads side by side), and put back in order.
 Every lane's solve is independent of the others in its batch, so the outcome is the same. A
-part gets at least `THREAD_MIN_LANES` lanes; `JAXDEM_THREADS` sets the number of threads (1:
-one), which is otherwise the number of cores this process may run on; a batch started from
-any thread but the main one runs in one call (its caller spreads the work over threads).
+batch is split only where each part gets at least `THREAD_MIN_LANES` lanes (a short last
+block of `run_blocks` then gets at most one part per lane); `JAXDEM_THREADS` sets the most
+threads (1: one), otherwise the cores this process may run on (`cpu_cores`). A batch started
+from any thread but the main one, or under a JAX setting changed in this thread only, runs in
+one call (`host_threads`).
 
-The numerical kernels import nothing from here; `tqdm` is imported lazily.
+The numerical kernels (Gear, the contact laws) import nothing from here; `jaxdem.impact` takes
+its lane buckets and host threads from here; `tqdm` is imported lazily.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -62,9 +66,16 @@ THREAD_MIN_LANES = 128
 def host_threads() -> int:
     """The number of host threads a concrete batch may be split over: `JAXDEM_THREADS` if set
     (a whole number >= 1; 1 runs every batch in one call), else the CPU cores this process may
-    run on; 1 where JAX's default backend is not the CPU, where it has several devices (a
-    batch is sharded over them instead), and in any thread but the main one (a caller that
-    runs jaxdem from threads spreads the work itself, as `jaxdem.paper.fig5_data` does)."""
+    run on (`cpu_cores`). It is 1:
+
+    - where JAX's default backend is not the CPU, or it has several devices (a batch is
+      sharded over them instead);
+    - in any thread but the main one: a caller that runs jaxdem from threads spreads the work
+      itself, as `jaxdem.paper.fig5_data` does;
+    - where a JAX setting is changed in this thread only (`with jax.enable_x64(...)`,
+      `jax.default_device(...)`, ...): such a setting is thread-local, and the parts' threads
+      would run without it.
+    """
     value = os.environ.get("JAXDEM_THREADS", "").strip()
     if value:
         try:
@@ -74,28 +85,57 @@ def host_threads() -> int:
         if threads < 1:
             raise ValueError(f"JAXDEM_THREADS must be a whole number >= 1, got {value!r}")
     else:
-        try:
-            threads = len(os.sched_getaffinity(0))
-        except AttributeError:  # pragma: no cover - not on Linux
-            threads = os.cpu_count() or 1
+        threads = cpu_cores()
     if threads == 1 or threading.current_thread() is not threading.main_thread():
         return 1
-    if jax.default_backend() != "cpu" or jax.device_count() != 1:
+    if jax.default_backend() != "cpu" or jax.device_count() != 1 or _local_jax_settings():
         return 1
     return threads
 
 
+@functools.cache
+def cpu_cores() -> int:
+    """The CPU cores this process may run on: its CPU affinity, capped by a cgroup v2 CPU
+    quota (`/sys/fs/cgroup/cpu.max`, a container's `--cpus`), at least 1."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        cores = os.cpu_count() or 1
+    try:
+        quota, period = pathlib.Path("/sys/fs/cgroup/cpu.max").read_text().split()[:2]
+        if quota != "max":
+            cores = min(cores, max(1, -(-int(quota) // int(period))))
+    except (OSError, ValueError):
+        pass
+    return max(1, cores)
+
+
+def _local_jax_settings() -> bool:
+    """Whether a JAX setting is changed in this thread only (a context manager such as
+    `jax.enable_x64`); True where JAX's settings cannot be read so (then nothing is split)."""
+    try:
+        from jax._src import config as jax_config
+
+        holders = jax.config._value_holders.values()
+        return any(h.value != h.get_global() for h in holders if isinstance(h, jax_config.State))
+    except Exception:  # pragma: no cover - another JAX's internals
+        return True
+
+
 def threads_for(n: int) -> int:
-    """How many parts a concrete batch of `n` lanes runs in (`host_threads`, at most one per
-    `THREAD_MIN_LANES` lanes)."""
-    return max(1, min(host_threads(), int(n) // THREAD_MIN_LANES))
+    """How many parts a concrete batch of `n` lanes runs in: 1 below `2 * THREAD_MIN_LANES`
+    (nothing else is looked at), else `host_threads`, at most one per `THREAD_MIN_LANES`
+    lanes."""
+    n = int(n)
+    if n < 2 * THREAD_MIN_LANES:
+        return 1
+    return max(1, min(host_threads(), n // THREAD_MIN_LANES))
 
 
 def run_parts(fun: Callable[[Any], Any], parts: Sequence[Any]) -> list[Any]:
-    """`[fun(p) for p in parts]`, the parts run at once from host threads (one alone runs
-    here). Each call is dispatched and finished (`block_until_ready`) in its thread; an error
-    in any part is raised here."""
-
+    """`[fun(p) for p in parts]`, the parts run at once from host threads, each call dispatched
+    and finished (`block_until_ready`) in its own thread; an error in any part is raised here.
+    One part alone is a plain call here."""
     if len(parts) == 1:
         return [fun(parts[0])]
     from concurrent.futures import ThreadPoolExecutor
@@ -312,8 +352,13 @@ def run_chunks(
 
 
 def _run_block(kernel, leaves: list, k: int, n_parts: int, size: int, sharding) -> dict:
-    """One block of `run_blocks`: its `k` lanes in `n_parts` interleaved parts of `size`
-    (padded) lanes, one kernel call each, the parts at once from host threads (`run_parts`)."""
+    """One block of `run_blocks`: its `k` lanes in `n_parts` interleaved parts (fewer for a
+    block of fewer lanes: no part is empty) of `size` (padded) lanes, one kernel call each,
+    the parts at once from host threads (`run_parts`)."""
+    n_parts = min(n_parts, k)
+    if n_parts == 1:
+        out = kernel(*[shard_batch(pad(x, size), sharding) for x in leaves])
+        return {name: to_host(v)[:k] for name, v in out.items()}
 
     def part(i: int) -> dict:
         return kernel(*[shard_batch(pad(x[i::n_parts], size), sharding) for x in leaves])

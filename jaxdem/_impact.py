@@ -385,17 +385,16 @@ def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
 @functools.partial(jax.jit, static_argnums=(0, 1))
 def _to_parts(parts: int, lanes: int, params: Params, v0: Array) -> tuple:
     """Every input broadcast together and flattened, dealt into `parts` interleaved parts
-    (lane `i` to part `i % parts`), each padded to `lanes` with copies of its last lane: a
-    `(Params, v0)` pair per part."""
+    (lane `i` to part `i % parts`), each padded to `lanes` with copies of its own last lane
+    (which end with it): a `(Params, v0)` pair per part."""
     leaves = list(params) + [v0]
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
     n = math.prod(shape)
-    share = -(-n // parts)
     flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-    # (share, parts) with lane i at [i // parts, i % parts]; the short parts' last entry is an
-    # edge copy (past lane n - 1, so `_from_parts` drops it).
-    dealt = [jnp.pad(x, (0, share * parts - n), mode="edge").reshape(share, parts).T for x in flat]
-    dealt = [jnp.pad(x, ((0, 0), (0, lanes - share)), mode="edge") for x in dealt]
+    # Part i holds lanes i, i + parts, ...: len(range(i, n, parts)) of them, then its last.
+    count = np.array([len(range(i, n, parts)) for i in range(parts)])
+    index = np.arange(parts)[:, None] + parts * np.minimum(np.arange(lanes), count[:, None] - 1)
+    dealt = [x[index] for x in flat]
     return tuple((Params(*[x[i] for x in dealt[:-1]]), dealt[-1][i]) for i in range(parts))
 
 

@@ -62,9 +62,10 @@ def run_jaxdem(n: int) -> tuple[dict[str, float], float]:
     v0 = 0.01 * 100.0 ** (np.arange(n) / (n - 1))
     p = jaxdem.limestone(alpha_d=0.2)
     rates = {}
+    user = os.environ.get("JAXDEM_THREADS")
     # jaxdem's default (a batch split over the cores, `jaxdem._chunks`), then one thread: core
     # for core against the anchor's one.
-    for threads in (str(threads_for(n)), "1"):
+    for label, threads in (("default", str(threads_for(n))), ("one thread", "1")):
         os.environ["JAXDEM_THREADS"] = threads
         jaxdem.impact(p, v0, "elastic").restitution.block_until_ready()  # compile
         best = np.inf
@@ -73,13 +74,16 @@ def run_jaxdem(n: int) -> tuple[dict[str, float], float]:
             out = jaxdem.impact(p, v0, "elastic")
             out.restitution.block_until_ready()
             best = min(best, time.perf_counter() - t)
-        rates[threads] = n / best
+        rates[f"{label}, {threads} thread{'s' * (threads != '1')}"] = n / best
         print(
             f"  jaxdem, 400 steps/contact with event landing: {n} impacts in {best:.3f} s, "
             f"{n / best:.3g} impacts/s ({threads} thread{'s' * (threads != '1')} of "
             f"{os.cpu_count()} cores), steps/impact {np.asarray(out.n_steps).mean():.0f}"
         )
-    os.environ.pop("JAXDEM_THREADS")
+    if user is None:
+        os.environ.pop("JAXDEM_THREADS")
+    else:
+        os.environ["JAXDEM_THREADS"] = user
     fine = jaxdem.impact(p, v0, "elastic", steps_per_contact=1600)
     e, e_ref = np.asarray(out.restitution), np.asarray(fine.restitution)
     both = np.asarray(out.detached) & np.asarray(fine.detached)
@@ -93,10 +97,10 @@ def main() -> None:
     exe = build_anchor()
     c_rate = run_anchor(exe, 1000) if exe is not None else float("nan")
     rates, err = run_jaxdem(256 if args.smoke else 4096)
-    for threads, rate in rates.items():
+    for setting, rate in rates.items():
         print(
-            f"jaxdem ({threads} thread{'s' * (threads != '1')}) / C anchor (1 core, 1000 "
-            f"steps/contact): {rate / c_rate:.2f}x the impacts/s"
+            f"jaxdem ({setting}) / C anchor (1 core, 1000 steps/contact): "
+            f"{rate / c_rate:.2f}x the impacts/s"
         )
     print(
         f"jaxdem |e - e(1600 steps)| <= {err:.1e}; the anchor's error at 1000 steps: ~5e-5 "

@@ -9,7 +9,8 @@ impacts, 100 steps per contact time, v0 0.05-5 m/s, R_eff 0.1-1 um (shuffled), f
 
 It prints the wall time and the process's CPU time per lane-step (time over impacts x the
 largest step count, as `bench_steps.py`) and the largest difference in any outcome between
-the two (0: each lane's solve is independent of the others in its batch).
+the two (0: each lane's solve is independent of the others in its batch; NaN if one gives a
+NaN where the other does not). "default" keeps a `JAXDEM_THREADS` of yours.
 
     python scripts/bench_threads.py            # 128 to 8192 impacts, both models
     python scripts/bench_threads.py --smoke    # 256 elastic impacts
@@ -53,10 +54,20 @@ def timed(call) -> tuple[float, float, object]:
     return wall, cpu, out
 
 
+def difference(a, b) -> float:
+    """The largest |a - b|, NaN where one is NaN and the other is not (NaN = NaN counts as 0)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not np.array_equal(np.isnan(a), np.isnan(b)):
+        return float("nan")
+    both = ~np.isnan(a)
+    return float(np.max(np.abs(a[both] - b[both]), initial=0.0))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true")
     args = parser.parse_args()
+    user = os.environ.get("JAXDEM_THREADS")  # the default: as this process would run it
     threads = host_threads()
     print(f"{threads} threads on this machine ({os.cpu_count()} cores)")
     print(
@@ -74,18 +85,17 @@ def main() -> None:
             for setting in ("1", "", "1", ""):  # alternating: the machine is shared and noisy
                 if setting:
                     os.environ["JAXDEM_THREADS"] = setting
-                else:
+                elif user is None:
                     os.environ.pop("JAXDEM_THREADS", None)
+                else:
+                    os.environ["JAXDEM_THREADS"] = user
                 wall, cpu, out = timed(call)
                 best = runs.get(setting)
                 if best is None or wall < best[0]:
                     runs[setting] = (wall, cpu, out)
             (w1, c1, one), (wn, cn, many) = runs["1"], runs[""]
             steps = n * float(np.max(np.asarray(one.n_steps)))
-            diff = max(
-                float(np.nanmax(np.abs(np.asarray(getattr(one, f), float) - getattr(many, f))))
-                for f in FIELDS
-            )
+            diff = max(difference(getattr(one, f), getattr(many, f)) for f in FIELDS)
             print(
                 f"| {model} | {n} | {threads_for(n)} | {w1:.3f} | "
                 f"{w1 / steps * 1e9:.0f} / {c1 / steps * 1e9:.0f} | "

@@ -296,6 +296,10 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
         np.testing.assert_array_equal(getattr(part, name), getattr(out, name)[:33], err_msg=name)
 
 
+@pytest.mark.skipif(
+    jax.default_backend() != "cpu" or jax.device_count() != 1,
+    reason="batches are split over host threads on a CPU that is one device only",
+)
 def test_a_batch_split_over_host_threads_is_the_same_batch(limestone_runs, monkeypatch):
     """On the CPU a large concrete batch runs in interleaved parts, one compiled call each,
     from host threads (`jaxdem._chunks.run_parts`). Here the fixture's 20 impacts twice: 40
@@ -342,10 +346,53 @@ def test_a_batch_split_over_host_threads_is_the_same_batch(limestone_runs, monke
     worker.start()
     worker.join()
     assert elsewhere == [1]
+    # A JAX setting changed in this thread only would not reach the parts' threads: one call.
+    with jax.default_device(jax.devices("cpu")[0]):
+        assert _chunks.threads_for(10_000) == 1
     for bad in ("0", "-2", "two", "1.5"):
         monkeypatch.setenv("JAXDEM_THREADS", bad)
         with pytest.raises(ValueError, match="JAXDEM_THREADS"):
             _chunks.host_threads()
+
+
+def test_parts_are_dealt_and_gathered_back_in_order(monkeypatch):
+    """The deal and the gather of a split batch on their own, on lane numbers: 41 lanes in
+    3 parts (14, 14, 13 lanes, each padded to 16 with copies of its last lane), an output
+    with a trailing axis (a trajectory's) among them; and `run_blocks` with a block shorter
+    than its parts (2 lanes, 3 parts: no part may be empty)."""
+    from jaxdem import _chunks
+    from jaxdem._impact import _from_parts, _to_parts
+
+    ids = np.arange(41.0)
+    params = jaxdem.Params(*([ids] * len(jaxdem.Params._fields)))
+    parts = _to_parts(3, 16, params, ids)
+    for i, (p, v) in enumerate(parts):
+        real = ids[i::3]
+        expected = np.concatenate([real, np.full(16 - len(real), real[-1])])
+        np.testing.assert_array_equal(v, expected)
+        np.testing.assert_array_equal(p.r_eff, expected)
+    names = ("status", "restitution", "max_overlap", "detachment_overlap", "yielded")
+    names += ("contact_time", "energy_damping", "energy_plastic", "energy_final", "n_steps")
+    names += ("escape_energy", "valid", "h", "hdot", "force")
+    outs = tuple(
+        {**{k: v for k in names}, "t": v[:, None] * jnp.arange(1.0, 4.0)} for _, v in parts
+    )
+    out = _from_parts((41,), outs)
+    np.testing.assert_array_equal(out.restitution, ids)
+    np.testing.assert_array_equal(out.n_steps, ids.astype(int))
+    np.testing.assert_array_equal(out.trajectory.t, ids[:, None] * np.arange(1.0, 4.0))
+    # run_blocks: blocks of 41 and 2 lanes in 3 parts each (at most), a kernel that returns
+    # its inputs (one output with a trailing axis): every lane back where it was.
+    monkeypatch.setattr(_chunks, "THREAD_MIN_LANES", 8)
+    monkeypatch.setenv("JAXDEM_THREADS", "3")
+    lanes = np.arange(43.0)
+    blocks = _chunks.run_blocks(
+        lambda x: {"x": x, "pair": jnp.stack([x, -x], axis=1)},
+        lambda c: [lanes[:41] if c == 0 else lanes[41:]],
+        [41, 2],
+    )
+    np.testing.assert_array_equal(np.concatenate([b["x"] for b in blocks]), lanes)
+    np.testing.assert_array_equal(blocks[1]["pair"], np.stack([lanes[41:], -lanes[41:]], 1))
 
 
 @pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])

@@ -249,6 +249,10 @@ def test_another_tolerance_reuses_the_compiled_search_and_refines_its_bracket(el
     assert np.all(np.sqrt(upper / lower) - 1 <= RTOL / 4)
 
 
+@pytest.mark.skipif(
+    jax.default_backend() != "cpu" or jax.device_count() != 1,
+    reason="batches are split over host threads on a CPU that is one device only",
+)
 def test_a_search_split_over_host_threads_is_the_same_search(elastic, monkeypatch):
     """On the CPU a block of lanes runs in interleaved parts from host threads
     (`jaxdem._chunks.run_blocks`). Here the fixture's grid twice: 40 lanes in two parts of 20,
