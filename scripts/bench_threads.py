@@ -12,7 +12,7 @@ largest step count, as `bench_steps.py`) and the largest difference in any outco
 the two (0: each lane's solve is independent of the others in its batch; NaN if one gives a
 NaN where the other does not). "default" keeps a `JAXDEM_THREADS` of yours.
 
-    python scripts/bench_threads.py            # 128 to 8192 impacts, both models
+    python scripts/bench_threads.py            # 128 to 8192 impacts, both models (7 sizes)
     python scripts/bench_threads.py --smoke    # 256 elastic impacts
 """
 
@@ -76,7 +76,7 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     models = ("elastic",) if args.smoke else ("elastic", "elastic-plastic")
-    sizes = (256,) if args.smoke else (128, 256, 512, 1024, 8192)
+    sizes = (256,) if args.smoke else (128, 256, 512, 1024, 2048, 4096, 8192)
     for model in models:
         for n in sizes:
             p, v0 = batch(n)
