@@ -356,13 +356,12 @@ def _run_block(kernel, leaves: list, k: int, n_parts: int, size: int, sharding) 
     block of fewer lanes: no part is empty) of `size` (padded) lanes, one kernel call each,
     the parts at once from host threads (`run_parts`)."""
     n_parts = min(n_parts, k)
-    if n_parts == 1:
-        out = kernel(*[shard_batch(pad(x, size), sharding) for x in leaves])
-        return {name: to_host(v)[:k] for name, v in out.items()}
 
     def part(i: int) -> dict:
         return kernel(*[shard_batch(pad(x[i::n_parts], size), sharding) for x in leaves])
 
+    if n_parts == 1:
+        return {name: to_host(v)[:k] for name, v in part(0).items()}
     outs = run_parts(part, range(n_parts))
     return interleave([{name: to_host(v) for name, v in o.items()} for o in outs], k)
 

@@ -362,26 +362,6 @@ def _impact_lanes(
     return jax.vmap(solve, in_axes=(0, 0, None))(params, v0, steps)
 
 
-@functools.partial(jax.jit, static_argnums=(0,))
-def _to_lanes(lanes: int, params: Params, v0: Array) -> tuple[Params, Array]:
-    """Every input broadcast together, flattened, and padded to `lanes` with copies of the
-    last lane."""
-    leaves = list(params) + [v0]
-    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
-    flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-    if lanes > math.prod(shape):
-        flat = [jnp.pad(x, (0, lanes - x.shape[0]), mode="edge") for x in flat]
-    return Params(*flat[:-1]), flat[-1]
-
-
-@functools.partial(jax.jit, static_argnums=(0,))
-def _from_lanes(shape: tuple, out: dict[str, Array]) -> Outcome:
-    """The `Outcome` of the real lanes of `out`, in the inputs' broadcast `shape` (in one
-    compiled call: built op by op, an `Outcome` cost more than a small solve)."""
-    n = math.prod(shape)
-    return outcome_from_arrays({k: o[:n].reshape(shape + o.shape[1:]) for k, o in out.items()})
-
-
 @functools.partial(jax.jit, static_argnums=(0, 1))
 def _to_parts(parts: int, lanes: int, params: Params, v0: Array) -> tuple:
     """Every input broadcast together and flattened, dealt into `parts` interleaved parts
@@ -398,10 +378,17 @@ def _to_parts(parts: int, lanes: int, params: Params, v0: Array) -> tuple:
     return tuple((Params(*[x[i] for x in dealt[:-1]]), dealt[-1][i]) for i in range(parts))
 
 
+def _to_lanes(lanes: int, params: Params, v0: Array) -> tuple[Params, Array]:
+    """Every input broadcast together, flattened, and padded to `lanes` with copies of the
+    last lane: `_to_parts` in one part."""
+    return _to_parts(1, lanes, params, v0)[0]
+
+
 @functools.partial(jax.jit, static_argnums=(0,))
 def _from_parts(shape: tuple, outs: tuple) -> Outcome:
     """The `Outcome` of the lanes `_to_parts` dealt out, back in their order and in the inputs'
-    broadcast `shape`."""
+    broadcast `shape` (in one compiled call: built op by op, an `Outcome` cost more than a
+    small solve)."""
     n = math.prod(shape)
     parts, share = len(outs), -(-n // len(outs))
 
@@ -453,18 +440,15 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array, steps: Arra
             return _impact_one(config, params, v0, steps)
         return _reshaped(shape, _impact_one(config, *_scalars(params, v0), steps))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
+    # A large concrete batch on the CPU in interleaved parts, one compiled call each, run at
+    # once from host threads (`jaxdem._chunks.run_parts`: XLA:CPU runs one call on one core);
+    # otherwise one part, one call.
     parts = 1 if traced else threads_for(n)
-    if parts > 1:
-        # Interleaved parts, one compiled call each, run at once from host threads
-        # (`jaxdem._chunks.run_parts`): XLA:CPU runs one call on one core.
-        share = -(-n // parts)
-        lanes = share if config.lanes_in_turn else lane_bucket(share)
-        pieces = _to_parts(parts, lanes, params, v0)
-        outs = run_parts(lambda piece: _impact_lanes(config, *piece, steps), pieces)
-        return _from_parts(shape, tuple(outs))
-    lanes = n if config.lanes_in_turn or traced else lane_bucket(n)
-    params, v0 = _to_lanes(lanes, params, v0)
-    return _from_lanes(shape, _impact_lanes(config, params, v0, steps))
+    share = -(-n // parts)
+    lanes = share if config.lanes_in_turn or traced else lane_bucket(share)
+    pieces = _to_parts(parts, lanes, params, v0)
+    outs = run_parts(lambda piece: _impact_lanes(config, *piece, steps), pieces)
+    return _from_parts(shape, tuple(outs))
 
 
 def _dtype_of(x: Any):
