@@ -250,10 +250,14 @@ def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float)
 
 def tabor_note(model, params) -> str:
     """A note when Tabor's parameter is outside the range where `model`'s law holds, else ''."""
+    import numpy as np
+
     from ._params import tabor_parameter
 
     lo, hi = model.tabor_range
-    mu = float(tabor_parameter(params))
+    # On host floats: the formula is plain arithmetic, and on 0-d JAX arrays each of its eight
+    # operations would load its own compiled program (~25 ms each on a warm CLI run).
+    mu = float(tabor_parameter(type(params)(*map(np.asarray, params))))
     if lo <= mu <= hi:
         return ""
     side = f"below {lo:g}" if mu < lo else f"above {hi:g}"

@@ -93,7 +93,9 @@ TARGET_FOLLOWS = {
 def _as_array(x: ArrayLike) -> Array:
     if isinstance(x, jax.Array) or isinstance(x, jax.core.Tracer):
         return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
-    return jnp.asarray(x, dtype=float)
+    # Converted on the host and put on the device: `jnp.asarray(x, dtype=float)` would compile
+    # a conversion program in each new process (~70 ms of a warm `jaxdem impact`).
+    return jax.device_put(np.asarray(x, dtype=jax.dtypes.canonicalize_dtype(float)))
 
 
 def sphere_pair(
