@@ -208,6 +208,12 @@ def test_dmt_without_adhesion_is_hertz_tsuji_and_the_reference_agrees():
 
 def test_two_materials_and_presets():
     p = jaxdem.limestone(target_youngs_modulus=200e9, target_poisson_ratio=0.25)
+    # Python numbers become strongly typed arrays of JAX's float: float64 under x64, else
+    # float32 (put on the device from the host, with no conversion program).
+    for x64, dtype in ((True, jnp.float64), (False, jnp.float32)):
+        with jax.enable_x64(x64):
+            leaves = jaxdem.limestone(alpha_d=1)
+        assert all(x.dtype == dtype and not x.aval.weak_type for x in leaves), x64
     e_star = 1 / ((1 - 0.3**2) / 70e9 + (1 - 0.25**2) / 200e9)
     assert float(jaxdem.effective_modulus(p)) == pytest.approx(e_star, rel=1e-14)
     # One material: the paper's E / (2 (1 - nu^2)), and the target follows the particle.
