@@ -432,12 +432,12 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array, steps: Arra
     `jit` or `vmap` (compiled as part of the caller's program, for its shapes: padding would
     share nothing; the sweeps' and v_cs kernels get blocks already padded by `run_blocks`).
     A single impact runs in `_impact_one`."""
-    leaves = list(params) + [v0]
-    shape = np.broadcast_shapes(*(np.shape(x) for x in leaves))
+    leaves = list(params) + [v0]  # numpy or JAX arrays (`impact` converted them)
+    if all(x.ndim == 0 for x in leaves):  # one impact: no broadcast (~15 µs of its ~0.3 ms)
+        return _impact_one(config, params, v0, steps)
+    shape = np.broadcast_shapes(*(x.shape for x in leaves))
     n = math.prod(shape)
     if n == 1:
-        if shape == ():
-            return _impact_one(config, params, v0, steps)
         return _reshaped(shape, _impact_one(config, *_scalars(params, v0), steps))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
     # A large concrete batch on the CPU in interleaved parts, one compiled call each, run at
