@@ -93,9 +93,13 @@ TARGET_FOLLOWS = {
 def _as_array(x: ArrayLike) -> Array:
     if isinstance(x, jax.Array) or isinstance(x, jax.core.Tracer):
         return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
-    # Converted on the host and put on the device: `jnp.asarray(x, dtype=float)` would compile
-    # a conversion program in each new process (~70 ms of a warm `jaxdem impact`).
-    return jax.device_put(np.asarray(x, dtype=jax.dtypes.canonicalize_dtype(float)))
+    if isinstance(x, (int, float, np.ndarray, np.generic)):
+        # Plain numbers, converted on the host and put on the device: `jnp.asarray(x,
+        # dtype=float)` would compile a conversion program in each new process (~70 ms of a
+        # warm `jaxdem impact`). Anything else (a list that may hold traced values, an object
+        # with `__jax_array__`) is JAX's to convert.
+        return jax.device_put(np.asarray(x, dtype=jax.dtypes.canonicalize_dtype(float)))
+    return jnp.asarray(x, dtype=float)
 
 
 def sphere_pair(

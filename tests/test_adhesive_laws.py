@@ -214,6 +214,9 @@ def test_two_materials_and_presets():
         with jax.enable_x64(x64):
             leaves = jaxdem.limestone(alpha_d=1)
         assert all(x.dtype == dtype and not x.aval.weak_type for x in leaves), x64
+    # ... and a list holding a traced value is JAX's to convert: differentiable through it.
+    grad = jax.grad(lambda a: jaxdem.limestone(alpha_d=[a, 0.1]).alpha_d.sum())(0.2)
+    assert float(grad) == 1.0
     e_star = 1 / ((1 - 0.3**2) / 70e9 + (1 - 0.25**2) / 200e9)
     assert float(jaxdem.effective_modulus(p)) == pytest.approx(e_star, rel=1e-14)
     # One material: the paper's E / (2 (1 - nu^2)), and the target follows the particle.
