@@ -10,6 +10,11 @@ untimed run of each setting), so XLA never compiles in a timed run; what differs
 traced programs are kept on disk too (`jaxdem._traces`, `JAXDEM_TRACE_CACHE=off` for "traced").
 `import jax` alone, the floor of any jaxdem command, is timed in the same rounds. Settings
 alternate within each round: the machine is shared and noisy, so compare within a round.
+
+With `--against-path DIR` the two settings are instead this environment and the same with DIR
+put first on `PYTHONPATH`, both with traces read from disk: e.g. another release of a
+dependency, `pip install --no-deps --target DIR ml_dtypes==0.7.0` (README "Benchmarks": that
+release spends ~0.7 s of every `import jax`).
 """
 
 from __future__ import annotations
@@ -40,11 +45,13 @@ TASKS = {
 }
 
 
-def run(task: str, cache: str, traces: bool, k: int, out: str) -> float:
+def run(task: str, cache: str, traces: bool, k: int, out: str, path: str | None = None) -> float:
     env = {**os.environ, "JAXDEM_CACHE_DIR": cache}
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     if not traces:
         env["JAXDEM_TRACE_CACHE"] = "off"
+    if path is not None:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [path, env.get("PYTHONPATH")]))
     # Other values each time (a new impact velocity, a new target): the same programs.
     args = [a.format(v0=0.6 + 0.1 * k, e=0.30 + 0.01 * k, out=out) for a in TASKS[task]]
     t = time.perf_counter()
@@ -60,30 +67,46 @@ def run(task: str, cache: str, traces: bool, k: int, out: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument(
+        "--against-path",
+        metavar="DIR",
+        help="compare with DIR first on PYTHONPATH (traces read from disk) instead of traces off",
+    )
     args = parser.parse_args()
+    if args.against_path is not None and not pathlib.Path(args.against_path).is_dir():
+        raise SystemExit(f"--against-path: no folder {args.against_path}")
+    # A setting: (traces kept, a folder first on PYTHONPATH or None); the first is the baseline.
+    if args.against_path is None:
+        settings = [(False, None), (True, None)]
+        names = ["traced in the process", "traces read from disk"]
+    else:
+        settings = [(True, args.against_path), (True, None)]
+        names = [f"{args.against_path} first on PYTHONPATH", "this environment"]
     with tempfile.TemporaryDirectory() as tmp:
         cache, out = str(pathlib.Path(tmp) / "cache"), str(pathlib.Path(tmp) / "fig5.png")
-        for task in TASKS:  # fill both caches (untimed)
-            for traces in (False, True):
-                run(task, cache, traces, 0, out)
-        times: dict[tuple[str, bool], list[float]] = {}
+        for task in TASKS:  # fill the caches (untimed)
+            for traces, path in settings:
+                run(task, cache, traces, 0, out, path)
+        times: dict[tuple[str, int], list[float]] = {}
         for r in range(args.rounds):
             for task in TASKS:
-                for traces in (False, True) if r % 2 == 0 else (True, False):
+                order = (0, 1) if r % 2 == 0 else (1, 0)
+                for i in order:
+                    traces, path = settings[i]
                     if task == "import jax" and not traces:
                         continue
-                    wall = run(task, cache, traces, r + 1, out)
-                    times.setdefault((task, traces), []).append(wall)
+                    wall = run(task, cache, traces, r + 1, out, path)
+                    times.setdefault((task, i), []).append(wall)
     print(f"wall s of a new process, caches warm, {args.rounds} rounds (min-max)")
-    print("| task | traced in the process | traces read from disk |")
+    print(f"| task | {names[0]} | {names[1]} |")
     print("|---|---|---|")
 
     def span(xs: list[float]) -> str:
         return f"{min(xs):.2f}-{max(xs):.2f}"
 
     for task in TASKS:
-        off = span(times[(task, False)]) if (task, False) in times else "-"
-        print(f"| {task} | {off} | {span(times[(task, True)])} |")
+        cells = [span(times[(task, i)]) if (task, i) in times else "-" for i in (0, 1)]
+        print(f"| {task} | {cells[0]} | {cells[1]} |")
 
 
 if __name__ == "__main__":
