@@ -250,14 +250,12 @@ def warn_invalid(command: str, n_invalid: int, n_total: int, worst_ratio: float)
 
 def tabor_note(model, params) -> str:
     """A note when Tabor's parameter is outside the range where `model`'s law holds, else ''."""
-    import numpy as np
-
-    from ._params import tabor_parameter
+    from ._params import Params, tabor_parameter
 
     lo, hi = model.tabor_range
-    # On host floats: the formula is plain arithmetic, and on 0-d JAX arrays each of its eight
-    # operations would load its own compiled program (~25 ms each on a warm CLI run).
-    mu = float(tabor_parameter(type(params)(*map(np.asarray, params))))
+    # On host floats (`params_dict`): the formula is plain arithmetic, and on 0-d JAX arrays
+    # its operations would load eight compiled programs (~25 ms each on a warm CLI run).
+    mu = float(tabor_parameter(Params(**params_dict(params))))
     if lo <= mu <= hi:
         return ""
     side = f"below {lo:g}" if mu < lo else f"above {hi:g}"

@@ -75,30 +75,32 @@ def main() -> None:
     args = parser.parse_args()
     if args.against_path is not None and not pathlib.Path(args.against_path).is_dir():
         raise SystemExit(f"--against-path: no folder {args.against_path}")
-    # A setting: (traces kept, a folder first on PYTHONPATH or None); the first is the baseline.
+    # A setting: (its column, traces kept, a folder first on PYTHONPATH or None); the first is
+    # the baseline.
     if args.against_path is None:
-        settings = [(False, None), (True, None)]
-        names = ["traced in the process", "traces read from disk"]
+        settings = [("traced in the process", False, None), ("traces read from disk", True, None)]
     else:
-        settings = [(True, args.against_path), (True, None)]
-        names = [f"{args.against_path} first on PYTHONPATH", "this environment"]
+        settings = [
+            (f"{args.against_path} first on PYTHONPATH", True, args.against_path),
+            ("this environment", True, None),
+        ]
     with tempfile.TemporaryDirectory() as tmp:
         cache, out = str(pathlib.Path(tmp) / "cache"), str(pathlib.Path(tmp) / "fig5.png")
         for task in TASKS:  # fill the caches (untimed)
-            for traces, path in settings:
+            for _, traces, path in settings:
                 run(task, cache, traces, 0, out, path)
         times: dict[tuple[str, int], list[float]] = {}
         for r in range(args.rounds):
             for task in TASKS:
                 order = (0, 1) if r % 2 == 0 else (1, 0)
                 for i in order:
-                    traces, path = settings[i]
+                    _, traces, path = settings[i]
                     if task == "import jax" and not traces:
                         continue
                     wall = run(task, cache, traces, r + 1, out, path)
                     times.setdefault((task, i), []).append(wall)
     print(f"wall s of a new process, caches warm, {args.rounds} rounds (min-max)")
-    print(f"| task | {names[0]} | {names[1]} |")
+    print(f"| task | {settings[0][0]} | {settings[1][0]} |")
     print("|---|---|---|")
 
     def span(xs: list[float]) -> str:
