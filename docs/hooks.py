@@ -18,7 +18,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 def _cli_reference() -> str:
     import os
 
-    from jaxdem._cli import build_parser
+    from jaxdem.cli._main import build_parser
 
     os.environ["COLUMNS"] = "100"  # argparse wraps help to the terminal: one width for the site
     parser = build_parser()

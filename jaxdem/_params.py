@@ -90,7 +90,7 @@ TARGET_FOLLOWS = {
 }
 
 
-def _as_array(x: ArrayLike) -> Array:
+def as_array(x: ArrayLike) -> Array:
     if isinstance(x, jax.Array) or isinstance(x, jax.core.Tracer):
         return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
     if isinstance(x, (int, float, np.ndarray, np.generic)):
@@ -117,11 +117,11 @@ def sphere_pair(
     $R^{eff} = R_iR_j/(R_i+R_j)$, $m^{eff} = m_im_j/(m_i+m_j)$, i.e. `mass_factor`
     $= m^{eff}/(\tfrac43\pi\rho_i (R^{eff})^3)$, $(R_i+R_j)^3/(R_i^3+R_j^3)$ for one density.
     """
-    r1, r2 = _as_array(radius_1), _as_array(radius_2)
+    r1, r2 = as_array(radius_1), as_array(radius_2)
     _check_positive("radius_1", r1, "m")
     _check_positive("radius_2", r2, "m")
     rho1 = jnp.asarray(params.density)
-    rho2 = rho1 if density_2 is None else _as_array(density_2)
+    rho2 = rho1 if density_2 is None else as_array(density_2)
     _check_positive("density_2", rho2, "kg/m^3")
     # m_eff / (4/3 pi rho_1 R_eff^3) with m_k = 4/3 pi rho_k R_k^3.
     factor = (r1 + r2) ** 3 * rho2 / (rho1 * r1**3 + rho2 * r2**3)
@@ -145,7 +145,7 @@ def sphere_on_wall(
     The wall is the limit $R_j \to \infty$ of eq. 5: $E^{eff}$ is the same formula
     (`effective_modulus`), $E/(2(1-\nu^2))$ for a wall of the particle's material.
     """
-    r = _as_array(radius)
+    r = as_array(radius)
     _check_positive("radius", r, "m")
     wall = params._replace(r_eff=r, mass_factor=jnp.ones_like(r))
     return _with_target(wall, youngs_modulus_2, poisson_ratio_2)
@@ -153,9 +153,9 @@ def sphere_on_wall(
 
 def _with_target(params: Params, youngs_modulus: Any, poisson_ratio: Any) -> Params:
     if youngs_modulus is not None:
-        params = params._replace(target_youngs_modulus=_as_array(youngs_modulus))
+        params = params._replace(target_youngs_modulus=as_array(youngs_modulus))
     if poisson_ratio is not None:
-        params = params._replace(target_poisson_ratio=_as_array(poisson_ratio))
+        params = params._replace(target_poisson_ratio=as_array(poisson_ratio))
     check_params(params)
     return params
 
@@ -306,7 +306,7 @@ _RULES: dict[str, tuple[Any, str]] = {
 }
 
 
-def _concrete(x: Any) -> np.ndarray | None:
+def concrete(x: Any) -> np.ndarray | None:
     """The value of `x` as a numpy array, or None when it is traced."""
     if isinstance(x, jax.core.Tracer):
         return None
@@ -317,20 +317,20 @@ def _concrete(x: Any) -> np.ndarray | None:
 
 
 def _check_value(name: str, x: Any, test: Any, allowed: str) -> None:
-    v = _concrete(x)
+    v = concrete(x)
     if v is None:
         return
     if v.ndim == 0 and math.isfinite(v) and test(float(v)):
         return  # (a scalar in range: the common case, without numpy's per-call cost)
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be a finite number ({allowed}), got {_show(v)}")
+        raise ValueError(f"{name} must be a finite number ({allowed}), got {show_value(v)}")
     ok = np.asarray(test(v))
     if not np.all(ok):
         bad = v[~ok] if v.ndim else v
-        raise ValueError(f"{name} must be {allowed}, got {_show(bad)}")
+        raise ValueError(f"{name} must be {allowed}, got {show_value(bad)}")
 
 
-def _show(v: np.ndarray) -> str:
+def show_value(v: np.ndarray) -> str:
     flat = np.ravel(v)
     s = ", ".join(f"{x:.6g}" for x in flat[:3])
     return s if flat.size == 1 else f"[{s}{', ...' if flat.size > 3 else ''}]"
@@ -352,11 +352,11 @@ def check_params(params: Params) -> None:
     for name in PARAM_NAMES:
         test, allowed = _RULES[name]
         _check_value(name, getattr(params, name), test, allowed)
-    kp, ka = _concrete(params.kappa_p), _concrete(params.kappa_a)
+    kp, ka = concrete(params.kappa_p), concrete(params.kappa_a)
     if kp is not None and ka is not None and not np.all(kp < ka):
         raise ValueError(
-            f"kappa_p must be < kappa_a (0 <= kappa_p < kappa_A), got kappa_p={_show(kp)}, "
-            f"kappa_a={_show(ka)}"
+            f"kappa_p must be < kappa_a (0 <= kappa_p < kappa_A), got kappa_p={show_value(kp)}, "
+            f"kappa_a={show_value(ka)}"
         )
 
 

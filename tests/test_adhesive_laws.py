@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 
 import jaxdem
-from jaxdem._cli import main
-from jaxdem._jkr import U_END, contact_radius, jkr_force, jkr_overlap, jkr_units
-from jaxdem._thornton_ning import max_surface_energy
+from jaxdem.cli._main import main
+from jaxdem.contact._jkr import U_END, contact_radius, jkr_force, jkr_overlap, jkr_units
+from jaxdem.contact._thornton_ning import max_surface_energy
 
 AF = "ammonium-fluorescein-silicon"
 

@@ -63,7 +63,7 @@ _IMPORT = (
     + """
 import json, os, jax
 env, values = dict(os.environ), jax.config.values
-import jaxdem, jaxdem.integrate, jaxdem.paper, jaxdem._cli
+import jaxdem, jaxdem.integrate, jaxdem.paper, jaxdem.cli._main
 changed_env = sorted(k for k in set(env) | set(os.environ) if env.get(k) != os.environ.get(k))
 changed = sorted(k for k in values if jax.config.values[k] != values[k])
 print(json.dumps([changed_env, changed, repr(jaxdem.configuration()), small_call()]))
@@ -308,7 +308,7 @@ def test_elemental_emitter_settings(fresh, monkeypatch):
 
 def test_threads_setting(fresh, monkeypatch):
     """`JAXDEM_THREADS`, read when used; a number given to `configure` beats it."""
-    from jaxdem import _chunks
+    from jaxdem._runtime import threads as _chunks
 
     assert config.threads() is None and _chunks.host_threads() >= 1
     monkeypatch.setenv("JAXDEM_THREADS", "3")
@@ -342,7 +342,7 @@ def test_bad_arguments_are_refused_naming_them(fresh):
 def test_a_bad_variable_is_refused_naming_it(name, fresh, monkeypatch, capsys):
     """Each `JAXDEM_*` variable with a bad value: `configure` refuses it (`ValueError` naming
     it), and so does the command line (one line, exit status 2), before anything is set."""
-    from jaxdem._cli import main
+    from jaxdem.cli._main import main
 
     value = BAD_VALUES[name]
     if value is None:
@@ -385,8 +385,8 @@ def test_every_variable_is_read_in_the_config_module_only():
 # The command line's `main` in a new process, counting the traces of the lone impact's kernel.
 _CLI = """
 import contextlib, io, json, sys
-from jaxdem import _impact
-from jaxdem._cli import main
+from jaxdem.studies import _impact
+from jaxdem.cli._main import main
 kernel, exports = _impact._impact_one, []
 export = kernel._export
 kernel._export = lambda *args: (exports.append(args), export(*args))[1]

@@ -27,7 +27,7 @@ import sys
 import numpy as np
 import pytest
 
-from jaxdem._cli import main
+from jaxdem.cli._main import main
 
 
 def _snapshot(root) -> dict[str, bytes]:
@@ -42,20 +42,20 @@ def _snapshot(root) -> dict[str, bytes]:
 @pytest.fixture
 def no_work(monkeypatch):
     """Every function that would compute fails the test if a refused command reaches it."""
-    import jaxdem._calibrate
-    import jaxdem._impact
-    import jaxdem._sweep
-    import jaxdem._vcs
+    import jaxdem.studies._calibrate
+    import jaxdem.studies._impact
+    import jaxdem.studies._sweep
+    import jaxdem.studies._vcs
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the command did work before refusing its input")
 
     for module, name in [
-        (jaxdem._sweep, "sweep"),
-        (jaxdem._sweep, "sweep_to_zarr"),
-        (jaxdem._impact, "impact"),
-        (jaxdem._vcs, "critical_sticking_velocity"),
-        (jaxdem._calibrate, "fit_restitution_curve"),
+        (jaxdem.studies._sweep, "sweep"),
+        (jaxdem.studies._sweep, "sweep_to_zarr"),
+        (jaxdem.studies._impact, "impact"),
+        (jaxdem.studies._vcs, "critical_sticking_velocity"),
+        (jaxdem.studies._calibrate, "fit_restitution_curve"),
     ]:
         monkeypatch.setattr(module, name, forbidden)
 
@@ -138,7 +138,7 @@ def test_read_only_folder_is_refused_before_any_work(tmp_path, capsys, no_work, 
 
 def test_a_grid_too_large_is_refused_with_its_estimate(tmp_path, capsys, no_work, monkeypatch):
     """Issue 31 case 4: 1e9 impacts is refused at once, the range never made."""
-    import jaxdem._sweep as sw
+    import jaxdem.studies._sweep as sw
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sw, "available_memory", lambda: 16 * 10**9)
@@ -160,14 +160,14 @@ def test_a_grid_too_large_is_refused_with_its_estimate(tmp_path, capsys, no_work
 
 def test_a_second_run_on_one_output_is_refused_naming_the_first(tmp_path, capsys, no_work):
     """Issue 31 case 9: the lock names the run that holds it; a dead run's lock is taken over."""
-    from jaxdem._chunks import OutputLock
+    from jaxdem.io import OutputLock
 
     out = tmp_path / "t.csv"
     holder = subprocess.Popen(
         [
             sys.executable,
             "-c",
-            "import sys, time; from jaxdem._chunks import OutputLock; "
+            "import sys, time; from jaxdem.io import OutputLock; "
             f"lock = OutputLock({str(out)!r}); print('locked', flush=True); time.sleep(120)",
         ],
         stdout=subprocess.PIPE,
@@ -239,14 +239,14 @@ def test_impact_keeps_its_result_when_the_plot_cannot_be_written(tmp_path, capsy
     import errno
     import json
 
-    import jaxdem._plotting
+    import jaxdem.plot
 
     def full_disk(fig, path):
         with open(path, "wb") as f:
             f.write(b"\x89PNG half")
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(jaxdem._plotting, "save_figure", full_disk)
+    monkeypatch.setattr(jaxdem.plot, "save_figure", full_disk)
     old = tmp_path / "p.png"
     old.write_bytes(b"\x89PNG the old plot")
     argv = ["impact", "--model", "elastic", "--v0", "1", "--alpha-d", "0", "--adhesion-force"]
@@ -300,7 +300,7 @@ def test_fit_reads_a_byte_order_mark():
     """Excel's "CSV UTF-8" starts with a byte-order mark: the header is still v0,e."""
     import tempfile
 
-    from jaxdem._cli_fit import read_curve
+    from jaxdem.cli._fit import read_curve
 
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "excel.csv")
@@ -314,12 +314,12 @@ def test_fit_refuses_data_that_cannot_determine_it(curve, capsys, monkeypatch):
     far below), or e does not depend on the parameter (the elastic law never yields: e is
     independent of p_f): refused before the fit, which is never called."""
     import jaxdem
-    import jaxdem._calibrate
+    import jaxdem.studies._calibrate
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the fit ran")
 
-    monkeypatch.setattr(jaxdem._calibrate, "fit_restitution_curve", forbidden)
+    monkeypatch.setattr(jaxdem.studies._calibrate, "fit_restitution_curve", forbidden)
     slow = curve("slow.csv", "v0,e\n0.001,0.5\n0.0015,0.4\n0.002,0.3\n")
     v_cs = float(jaxdem.sticking_velocity_estimate(jaxdem.limestone()))
     assert v_cs > 0.01  # the energy estimate of v_cs (docs/model.md §5): all of slow.csv sticks
@@ -333,7 +333,7 @@ def test_fit_progress_line(capsys):
     """Large files show how long the fit has run (a tqdm line on stderr)."""
     import time
 
-    from jaxdem._cli_fit import _elapsed
+    from jaxdem.cli._fit import _elapsed
 
     with _elapsed("jaxdem fit: 10000 points", True):
         time.sleep(1.2)
@@ -377,7 +377,7 @@ def test_bad_material_files_name_the_file_and_the_key(tmp_path, capsys, no_work)
 
 
 def test_a_unit_without_a_number_is_refused(capsys, no_work):
-    from jaxdem._units import to_si
+    from jaxdem.io._units import to_si
 
     for argv in (["--v0", "m/s"], ["--v0", "1", "--r-eff", "um"]):
         with pytest.raises(SystemExit) as exit_:

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import jaxdem
-from jaxdem._cli import main
+from jaxdem.cli._main import main
 from jaxdem.integrate import Scales
 
 LOADING, UNLOADING, APART = 0, 1, 2

@@ -23,7 +23,7 @@ from helpers import (
 )
 
 import jaxdem
-from jaxdem._cli import main
+from jaxdem.cli._main import main
 
 V_GRID = np.array([1e-3, 1e-2, 0.1, 1.0, 10.0])
 RADII = np.array([0.1e-6, 0.3e-6, 1e-6])
@@ -133,7 +133,7 @@ def test_undamped_elastic_adhesive_impact_always_detaches_with_e_1(adhesive_unda
     np.testing.assert_allclose(np.asarray(out.restitution)[ok], 1.0, atol=1e-5)
     # The step count is a traced input of the compiled solve: 800 steps run in the fixture's
     # program (compiled for 400), no new one.
-    from jaxdem._impact import _impact_lanes
+    from jaxdem.studies._impact import _impact_lanes
 
     compiled = _impact_lanes._cache_size()
     fine = jaxdem.impact(p, v0, "elastic", steps_per_contact=800)
@@ -268,8 +268,8 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
     64-lane program of the fixture's 40, compiled once, and the padding lanes (copies of a
     real one) change nothing — bit for bit the same as the 40-lane batch, which the test above
     compares with the one-lane solve under vmap."""
-    from jaxdem._chunks import lane_bucket
-    from jaxdem._impact import _impact_lanes
+    from jaxdem._runtime.threads import lane_bucket
+    from jaxdem.studies._impact import _impact_lanes
 
     alpha, v0, out = no_adhesion
     assert [lane_bucket(n) for n in (1, 2, 3, 5, 16, 17, 33, 40, 64, 65, 600, 1024, 1025)] == [
@@ -278,7 +278,7 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
     assert lane_bucket(5, multiple=3) == 18 and lane_bucket(65, multiple=3) == 129
     assert lane_bucket(0) == 0
     # An empty batch stays empty (nothing to copy into padding lanes).
-    from jaxdem._impact import _to_lanes
+    from jaxdem.studies._impact import _to_lanes
 
     empty, v_empty = _to_lanes(0, jaxdem.limestone(), jnp.zeros((0,)))
     assert v_empty.shape == (0,) and all(x.shape == (0,) for x in empty)
@@ -302,14 +302,15 @@ def test_batches_of_similar_size_share_one_compiled_solve(no_adhesion):
 )
 def test_a_batch_split_over_host_threads_is_the_same_batch(limestone_runs, monkeypatch):
     """On the CPU a large concrete batch runs in interleaved parts, one compiled call each,
-    from host threads (`jaxdem._chunks.run_parts`). Here the fixture's 20 impacts twice: 40
+    from host threads (`jaxdem._runtime.threads.run_parts`). Here the fixture's 20 impacts twice: 40
     lanes in two parts of 20, each run in the fixture's compiled 64-lane program (no new one)
     in a thread of its own, and every outcome bit for bit the fixture's, lane for lane (each
     lane's solve is independent of the others in its batch: sticking, bouncing, yielding)."""
     import threading
 
-    from jaxdem import _chunks, _impact
-    from jaxdem._impact import _impact_lanes
+    from jaxdem._runtime import threads as _chunks
+    from jaxdem.studies import _impact
+    from jaxdem.studies._impact import _impact_lanes
 
     model, (alpha, v0, out) = limestone_runs
     monkeypatch.setattr(_chunks, "THREAD_MIN_LANES", 8)
@@ -360,8 +361,8 @@ def test_parts_are_dealt_and_gathered_back_in_order(monkeypatch):
     3 parts (14, 14, 13 lanes, each padded to 16 with copies of its last lane), an output
     with a trailing axis (a trajectory's) among them; and `run_blocks` with a block shorter
     than its parts (2 lanes, 3 parts: no part may be empty)."""
-    from jaxdem import _chunks
-    from jaxdem._impact import _from_parts, _to_parts
+    from jaxdem._runtime import threads as _chunks
+    from jaxdem.studies._impact import _from_parts, _to_parts
 
     ids = np.arange(41.0)
     params = jaxdem.Params(*([ids] * len(jaxdem.Params._fields)))
@@ -605,7 +606,7 @@ def test_cli_json_and_plot(capsys, tmp_path):
 
 def test_console_script_is_installed():
     exe = subprocess.run(
-        [sys.executable, "-m", "jaxdem._cli", "--version"], capture_output=True, text=True
+        [sys.executable, "-m", "jaxdem.cli", "--version"], capture_output=True, text=True
     )
     assert exe.returncode == 0 and "jaxdem" in exe.stdout
 

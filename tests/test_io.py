@@ -19,11 +19,11 @@ import pytest
 import xarray as xr
 
 import jaxdem
-from jaxdem._cli import main
+from jaxdem.cli._main import main
 
 
 def test_sweep_netcdf_and_zarr_are_one_labelled_dataset(tmp_path, capsys, monkeypatch):
-    from jaxdem._datasets import ZarrGrid, write_zarr
+    from jaxdem.io._datasets import ZarrGrid, write_zarr
 
     argv = ["sweep", "--model", "elastic", "--adhesion-force", "0", "--no-progress"]
     argv += ["--v0-range", "0.1:3:3", "--alpha-d-range", "0.5,0.1", "--chunk-size", "4"]
@@ -182,7 +182,7 @@ def curve(tmp_path_factory):
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")  # e.g. numpy's on the band's draws
 def test_fit_recovers_known_parameters(curve, tmp_path, capsys):
-    from jaxdem._calibrate import CALIBRATION_STEPS
+    from jaxdem.studies._calibrate import CALIBRATION_STEPS
 
     path, truth = curve
     png = tmp_path / "fit.png"

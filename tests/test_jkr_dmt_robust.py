@@ -6,7 +6,7 @@ thresholds, and the whole box.
   as $\alpha_d \to \sqrt5$), and adhesion only holds the particle harder, so every JKR and DMT
   impact at $\alpha_d \ge \sqrt5$ sticks; just below, with $w = 0$, DMT is Hertz–Tsuji with
   $e = \exp(-\pi\alpha_d/(5 - \alpha_d^2)^{1/2})$. The escape-speed bound behind the stuck
-  criterion (`jaxdem._jkr.overdamped_factor`, `damping_path`) is checked against an
+  criterion (`jaxdem.contact._jkr.overdamped_factor`, `damping_path`) is checked against an
   independent scipy integration of the law, and Gear against the diffrax reference.
 - **float32** (case 2: JKR on the ammonium fluorescein preset undecided in float32): float32
   decides what float64 decides on every preset, for every law and criterion, and its $e$
@@ -37,8 +37,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 import jaxdem
-from jaxdem._dmt import DMTCoefficients
-from jaxdem._jkr import (
+from jaxdem.contact._dmt import DMTCoefficients
+from jaxdem.contact._jkr import (
     DAMPING_RATIO,
     U_END,
     JKRCoefficients,

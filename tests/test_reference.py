@@ -245,7 +245,7 @@ def test_derivative_in_alpha(grid):
     difference of its results for the elastic model (next test).
 
     The reference's derivative is its own forward sensitivity (variational equations integrated
-    with the state, plus the event-time corrections; `jaxdem._reference`), an independent
+    with the state, plus the event-time corrections; `jaxdem.integrate._reference`), an independent
     derivative rather than diffrax's differentiated event location."""
     params, v0, runs = grid
     alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))

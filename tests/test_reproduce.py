@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import PAPER_TABLE, antypov_elliott_restitution
 
-from jaxdem._cli import main
+from jaxdem.cli._main import main
 
 FIGURES = (
     "fig2_phases.png",

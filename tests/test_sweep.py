@@ -23,12 +23,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import jaxdem
-from jaxdem import _cli
-from jaxdem._cli_sweep import add_sweep, add_vcs
-from jaxdem._grids import grid, parse_range
+from jaxdem.cli import _main as _cli
+from jaxdem.cli._sweep import add_sweep, add_vcs
+from jaxdem.io._grids import grid, parse_range
 from jaxdem._params import R_REF, scale_adhesion
-from jaxdem._sweep import sweep
-from jaxdem._vcs import (
+from jaxdem.studies._sweep import sweep
+from jaxdem.studies._vcs import (
     VCS_ABOVE_RANGE,
     VCS_BELOW_RANGE,
     VCS_NON_MONOTONE,
@@ -220,7 +220,7 @@ def test_another_step_count_reuses_the_compiled_search(elastic):
     """The step count is a traced input of the v_cs kernel: twice the steps run in the
     fixture's program, and v_cs is converged in the step count (within the bisection's
     tolerance of the fixture's)."""
-    from jaxdem._vcs import VCS_STEPS_PER_CONTACT, _vcs_jit
+    from jaxdem.studies._vcs import VCS_STEPS_PER_CONTACT, _vcs_jit
 
     compiled = _vcs_jit._cache_size()
     fine = critical_sticking_velocity(
@@ -236,7 +236,7 @@ def test_another_tolerance_reuses_the_compiled_search_and_refines_its_bracket(el
     rtol runs in the fixture's program. Its scan and first bisections are the fixture's, so its
     bracket lies inside the fixture's, and is as narrow as the tighter rtol asks."""
     from jaxdem._runtime.traces import trace_folder
-    from jaxdem._vcs import _vcs_jit
+    from jaxdem.studies._vcs import _vcs_jit
 
     compiled = _vcs_jit._cache_size()
     fine = critical_sticking_velocity(grid_params(), model="elastic", rtol=RTOL / 4)
@@ -255,11 +255,11 @@ def test_another_tolerance_reuses_the_compiled_search_and_refines_its_bracket(el
 )
 def test_a_search_split_over_host_threads_is_the_same_search(elastic, monkeypatch):
     """On the CPU a block of lanes runs in interleaved parts from host threads
-    (`jaxdem._chunks.run_blocks`). Here the fixture's grid twice: 40 lanes in two parts of 20,
+    (`jaxdem._runtime.threads.run_blocks`). Here the fixture's grid twice: 40 lanes in two parts of 20,
     each in the fixture's compiled 64-lane search (no new one): the same v_cs, brackets and
     statuses as the fixture's, lane for lane."""
-    from jaxdem import _chunks
-    from jaxdem._vcs import _vcs_jit
+    from jaxdem._runtime import threads as _chunks
+    from jaxdem.studies._vcs import _vcs_jit
 
     monkeypatch.setattr(_chunks, "THREAD_MIN_LANES", 8)
     monkeypatch.setenv("JAXDEM_THREADS", "2")
@@ -441,8 +441,8 @@ _SHARDED = textwrap.dedent(
     import json, sys, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import jaxdem
-    from jaxdem._chunks import batch_sharding, shard_batch
-    from jaxdem._grids import grid
+    from jaxdem._runtime.threads import batch_sharding, shard_batch
+    from jaxdem.io._grids import grid
     assert len(jax.devices()) == 4, jax.devices()
     x = shard_batch(np.arange(8.0), batch_sharding())
     assert len(x.addressable_shards) == 4
@@ -492,7 +492,7 @@ def test_sharded_over_four_devices_matches_one(elastic, table):
 
 def _jaxdem(*argv, **kw):
     return subprocess.Popen(
-        [sys.executable, "-m", "jaxdem._cli", *argv],
+        [sys.executable, "-m", "jaxdem.cli", *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

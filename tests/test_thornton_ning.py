@@ -1,4 +1,4 @@
-r"""Thornton & Ning's (1998) adhesive elastic-plastic law (`jaxdem._thornton_ning`).
+r"""Thornton & Ning's (1998) adhesive elastic-plastic law (`jaxdem.contact._thornton_ning`).
 
 - The curves in SI against their equations: the plastic loading stiffness is their eq. 69,
   $dF/d\delta = (3\pi Rp_yP_1^{1/2} - 2a_yE^*P_c^{1/2})/(3P_1^{1/2} - P_c^{1/2})$ with
@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 
 import jaxdem
-from jaxdem._cli import main
-from jaxdem._thornton_ning import ALPHA_D_MAX, ThorntonNingModel, max_surface_energy
+from jaxdem.cli._main import main
+from jaxdem.contact._thornton_ning import ALPHA_D_MAX, ThorntonNingModel, max_surface_energy
 
 AF = "ammonium-fluorescein-silicon"
 #: Published sticking velocity of the AF-on-silicon case (m/s), read from Pasha et al. (2014)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import jaxdem
-from jaxdem._impact import ImpactConfig
+from jaxdem.studies._impact import ImpactConfig
 from jaxdem._runtime import config
 from jaxdem._runtime import traces as _traces
 from jaxdem._runtime.traces import PersistentJit, stable_repr
@@ -161,7 +161,7 @@ def test_an_impact_read_back_from_disk_is_the_traced_one(folder, monkeypatch):
     """`jaxdem.impact` of one impact runs the program kept on disk: the first function object
     traces and writes it, a second one (as a new process) reads it back instead of tracing and
     gives the same outcome bit for bit — without adhesion, the exact Hertz–Tsuji restitution."""
-    from jaxdem import _impact
+    from jaxdem.studies import _impact
 
     one = _impact._impact_one
     p = jaxdem.limestone(adhesion_force=0.0)

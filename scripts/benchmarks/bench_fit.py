@@ -30,7 +30,7 @@ jax.config.update("jax_enable_x64", os.environ.get("BENCH_FLOAT32") != "1")
 import jaxdem
 if hasattr(jaxdem, "configure"):  # (an earlier revision: set at import)
     jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
-from jaxdem import _calibrate
+from jaxdem.studies import _calibrate
 
 truth = jaxdem.limestone(alpha_d=0.3, adhesion_force=-2.64e-9, yield_strength=300e6)
 v0 = np.geomspace(0.3, 3.0, 10)

@@ -30,7 +30,7 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
-CLI = [sys.executable, "-c", "from jaxdem._cli import main; main()"]  # the `jaxdem` command
+CLI = [sys.executable, "-c", "from jaxdem.cli._main import main; main()"]  # the `jaxdem` command
 TASKS = {
     "import jax": [sys.executable, "-c", "import jax"],
     "jaxdem impact": [*CLI, "impact", "--v0", "{v0}"],

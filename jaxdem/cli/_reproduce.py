@@ -1,0 +1,55 @@
+"""The `jaxdem reproduce` subcommand (an edge: imports the core, never the reverse).
+
+`jaxdem reproduce --out DIR` regenerates every result of the paper (Figs. 2–5, the restitution
+table, the Gear-against-diffrax agreement) as PNG files and `DIR/REPORT.md`; `--smoke` runs
+tiny grids (CI). Bad input: one line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import add_overwrite_argument
+
+
+def add_reproduce(sub) -> None:
+    """Register `jaxdem reproduce`."""
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's figures and tables into a report",
+        description=(
+            "Regenerate every result of Jasevicius, Kacianauskas & Tomas (2009): Figs. 2-4 "
+            "(impacts at R_eff = 0.3 um), Fig. 5 (critical sticking velocity), the restitution "
+            "table and the Gear-against-diffrax agreement, as PNG files and DIR/REPORT.md."
+        ),
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--smoke", action="store_true", help="tiny grids, under a minute (CI)")
+    add_overwrite_argument(p)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it goes to stderr)")
+    p.set_defaults(run=_run_reproduce)
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    import contextlib
+    import pathlib
+
+    from ..io import OutputError, claim_folder
+    from ..paper import reproduce
+    from ._common import UserError, claim_outputs
+
+    out = pathlib.Path(args.out)
+    with contextlib.ExitStack() as stack:
+        # A folder of jaxdem's own (its marker), new or empty: never one it did not write.
+        claim_outputs(args.command, [("--out", args.out)], args.overwrite, stack, folder=True)
+        try:
+            claim_folder(out, "report folder")
+        except OutputError as err:
+            raise UserError(str(err)) from None
+        results = reproduce(out, smoke=args.smoke, progress=not args.no_progress)
+    t = results["timings"]["total"]
+    load0, load1 = results["load"]
+    print(f"report   {results['report']}")
+    print(f"figures  {', '.join(sorted(p.name for p in out.glob('*.png')))}")
+    print(f"wall     {t:.1f} s (load average {load0:.2f} -> {load1:.2f})")
+    return 0
