@@ -175,7 +175,7 @@ def test_core_imports_no_edge_package_at_module_level():
 
 
 def test_rooms_you_can_hold_in_your_head():
-    f"""No module over {MODULE_LINES} lines, no function over {FUNCTION_LINES}."""
+    """No module over `MODULE_LINES` lines, no function over `FUNCTION_LINES`."""
     for path in _files():
         text = path.read_text(encoding="utf-8")
         where = path.relative_to(PACKAGE)

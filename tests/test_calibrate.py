@@ -8,8 +8,8 @@ import pytest
 from helpers import DIFFERENTIATED, PAPER_TABLE
 
 import jaxdem
-from jaxdem.studies._calibrate import ALPHA_MAX, CALIBRATION_STEPS
 from jaxdem.cli._main import main
+from jaxdem.studies._calibrate import ALPHA_MAX, CALIBRATION_STEPS
 
 FITTED = DIFFERENTIATED
 

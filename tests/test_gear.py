@@ -126,7 +126,7 @@ def _along(g):
     ],
 )
 def test_locate_crossing_finds_the_first_root_dips_included(g, crossed, theta):
-    from jaxdem.integrate._gear import locate_crossing
+    from jaxdem.integrate._events import locate_crossing
 
     one = jnp.ones(())
     hit, where = locate_crossing(_along(g), g(0.0 * one), g(one))
@@ -137,7 +137,7 @@ def test_locate_crossing_finds_the_first_root_dips_included(g, crossed, theta):
 def test_locate_crossing_carries_the_implicit_derivative():
     """For g = p - theta^2 the crossing is theta* = sqrt(p), d theta*/dp = 1/(2 sqrt(p)); a dip
     g = (theta - 1/2)^2 - p has theta* = 1/2 - sqrt(p), d theta*/dp = -1/(2 sqrt(p))."""
-    from jaxdem.integrate._gear import locate_crossing
+    from jaxdem.integrate._events import locate_crossing
 
     def first(p, g):
         one = jnp.ones(())
@@ -154,7 +154,7 @@ def test_locate_crossing_carries_the_implicit_derivative():
 
 def test_quadrature_is_exact_for_degree_five():
     """3-point Gauss-Legendre on a step: exact for a polynomial integrand of degree <= 5."""
-    from jaxdem.integrate._gear import _GL_NODES, quadrature
+    from jaxdem.integrate._scheme import _GL_NODES, quadrature
 
     class Poly:
         def integrands(self, phase, x, v, memory, args):
@@ -168,7 +168,7 @@ def test_quadrature_is_exact_for_degree_five():
 
 
 def test_record_writes_one_entry():
-    from jaxdem.integrate._gear import _record
+    from jaxdem.integrate._scheme import _record
 
     class Observed:
         def observe(self, phase, x, v, memory, args):
@@ -190,7 +190,7 @@ def test_batched_solve_lands_the_same_steps_whatever_its_buffer(landing_lanes, l
     `gear_solve` under `vmap` gives: the same steps, the same crossing, the exact e; also as a
     work queue of 3 lanes through the 8 inputs (a lane that ends takes the next input), and of
     one lane: a lane alone runs unbatched, its cheap step and status a `lax.switch` on its phase."""
-    from jaxdem.integrate._gear import gear_solve_batch
+    from jaxdem.integrate import gear_solve_batch
 
     n = 8
     dt = jnp.geomspace(0.002, 0.03, n)

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import jaxdem
-from jaxdem.studies._impact import ImpactConfig
 from jaxdem._runtime import config
 from jaxdem._runtime import traces as _traces
 from jaxdem._runtime.traces import PersistentJit, stable_repr
+from jaxdem.studies._impact import ImpactConfig
 
 
 def _power(n, x, y):

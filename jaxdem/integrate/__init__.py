@@ -11,15 +11,15 @@ the same system, and the adapter that makes a contact model such a system.
 """
 
 from ..contact import Scales as Scales
-from ._gear import GEAR_CORRECTOR as GEAR_CORRECTOR
-from ._gear import GEAR_CORRECTOR_POSITION_ONLY as GEAR_CORRECTOR_POSITION_ONLY
-from ._gear import GearOptions as GearOptions
-from ._gear import GearSolution as GearSolution
-from ._gear import HybridSystem as HybridSystem
-from ._gear import SolveStatus as SolveStatus
+from ._batch import gear_solve_batch as gear_solve_batch
 from ._gear import gear_solve as gear_solve
-from ._gear import gear_solve_batch as gear_solve_batch
 from ._lanes import lane_function as lane_function
+from ._scheme import GEAR_CORRECTOR as GEAR_CORRECTOR
+from ._scheme import GEAR_CORRECTOR_POSITION_ONLY as GEAR_CORRECTOR_POSITION_ONLY
+from ._scheme import GearOptions as GearOptions
+from ._scheme import GearSolution as GearSolution
+from ._scheme import HybridSystem as HybridSystem
+from ._scheme import SolveStatus as SolveStatus
 from ._system import STATUS_NAMES as STATUS_NAMES
 from ._system import ImpactArgs as ImpactArgs
 from ._system import ImpactSetup as ImpactSetup
@@ -29,7 +29,10 @@ from ._system import reference_options as reference_options
 from ._system import reference_solve as reference_solve
 from ._system import setup as setup
 
-__all__ = [name for name in dir() if not name.startswith("_")] + ["ReferenceOptions", "diffrax_solve"]
+__all__ = [name for name in dir() if not name.startswith("_")] + [
+    "ReferenceOptions",
+    "diffrax_solve",
+]
 
 
 def __getattr__(name: str):

@@ -1,7 +1,7 @@
 r"""The independent reference: the same hybrid system integrated by an adaptive diffrax solver.
 
 `diffrax_solve` is a second integrator of the protocol `gear_solve` integrates
-(`jaxdem._gear.HybridSystem`): the same `acceleration`, `guards`, `jump`, `status`,
+(`jaxdem.integrate.HybridSystem`): the same `acceleration`, `guards`, `jump`, `status`,
 `integrands` and `observe`, hence the same force law (`jaxdem.contact.phase_forces`), written
 once. Only the time stepping differs:
 
@@ -79,7 +79,7 @@ import numpy as np
 import optimistix as optx
 from jax import lax
 
-from ._gear import MAX_STEPS_REACHED, RUNNING, GearSolution
+from ._scheme import MAX_STEPS_REACHED, RUNNING, GearSolution
 
 Array = jax.Array
 
@@ -376,7 +376,7 @@ def diffrax_solve(
     stop_guard: Any = None,
     stop_status: int = 0,
 ) -> GearSolution:
-    r"""Integrate the hybrid system (the `HybridSystem` protocol of `jaxdem._gear`) phase by phase
+    r"""Integrate the hybrid system (the `HybridSystem` protocol of `jaxdem.integrate`) phase by phase
     with diffrax, from $(x_0, \dot x_0)$ in `phase0`, until `system.status` is non-zero or the
     phase budget runs out (status `MAX_STEPS_REACHED`).
 

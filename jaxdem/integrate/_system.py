@@ -1,7 +1,7 @@
 r"""One impact as a hybrid dynamical system, for any contact model (docs/architecture.md).
 
 `ImpactSystem` adapts a `jaxdem.ContactModel` to the protocol the integrators integrate
-(`jaxdem._gear.HybridSystem`): $m\ddot x = -(F_{cons} + F_{diss})$ in the model's current
+(`jaxdem.integrate.HybridSystem`): $m\ddot x = -(F_{cons} + F_{diss})$ in the model's current
 phase, the model's guards and jumps, the status (detached when the model says the particle left
 the range, stuck when its escape energy is negative), and the integrands of the energy balance.
 `setup` is the one place where an impact is set up — coefficients in internal units, the
@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from ..contact import ContactModel, Scales
-from ._gear import SolveStatus
+from ._scheme import SolveStatus
 
 Array = jax.Array
 
