@@ -1,7 +1,9 @@
 r"""Tomas' normal contact law, eqs. 2–13 (Jasevičius, Kačianauskas & Tomas 2009), for users.
 
 The force functions take the coefficients of `ContactLaw` (SI from `contact_law(params)`, or
-the internal units of `scaled_law`) and, where the law has options, a `jaxdem.TomasModel`.
+the internal units of `scaled_law`) and, where the law has options, its `TomasOptions`
+(`TomasModel.law_options`; a `jaxdem.TomasModel` itself, which has the same option fields,
+works as well).
 Every branch is finite, with a finite gradient, for every input. The phases of a contact are
 `RANGE`, `LOADING`, `YIELDING`, `UNLOADING`, `APART`; `normal_force` reads the phase off the
 overlap and the history and returns the new history. docs/model.md §2–3 has the physics and
@@ -18,6 +20,13 @@ from ._model import register_model as register_model
 from ._model import resolve_model as resolve_model
 from ._thornton_ning import ThorntonNingModel as ThorntonNingModel
 from ._tomas import TomasModel as TomasModel
+from ._tomas_energy import inward_well as inward_well
+from ._tomas_energy import loading_escape_bound as loading_escape_bound
+from ._tomas_energy import loading_potential as loading_potential
+from ._tomas_energy import potential_energy as potential_energy
+from ._tomas_energy import range_potential as range_potential
+from ._tomas_energy import reachable_overlap as reachable_overlap
+from ._tomas_energy import turning_energy as turning_energy
 from ._tomas_law import APART as APART
 from ._tomas_law import LOADING as LOADING
 from ._tomas_law import PHASE_NAMES as PHASE_NAMES
@@ -27,6 +36,7 @@ from ._tomas_law import UNLOADING as UNLOADING
 from ._tomas_law import YIELDING as YIELDING
 from ._tomas_law import ContactHistory as ContactHistory
 from ._tomas_law import ContactLaw as ContactLaw
+from ._tomas_law import TomasOptions as TomasOptions
 from ._tomas_law import adhesion_limit as adhesion_limit
 from ._tomas_law import advance_history as advance_history
 from ._tomas_law import contact_law as contact_law
@@ -35,18 +45,11 @@ from ._tomas_law import detachment_adhesion as detachment_adhesion
 from ._tomas_law import detachment_overlap as detachment_overlap
 from ._tomas_law import elastic_plastic_force as elastic_plastic_force
 from ._tomas_law import hertz_force as hertz_force
-from ._tomas_law import inward_well as inward_well
 from ._tomas_law import jump_in_adhesion as jump_in_adhesion
-from ._tomas_law import loading_escape_bound as loading_escape_bound
-from ._tomas_law import loading_potential as loading_potential
 from ._tomas_law import loading_spring as loading_spring
 from ._tomas_law import normal_force as normal_force
 from ._tomas_law import phase_forces as phase_forces
-from ._tomas_law import potential_energy as potential_energy
 from ._tomas_law import range_adhesion as range_adhesion
-from ._tomas_law import range_potential as range_potential
-from ._tomas_law import reachable_overlap as reachable_overlap
 from ._tomas_law import scaled_law as scaled_law
 from ._tomas_law import tsuji_damping as tsuji_damping
-from ._tomas_law import turning_energy as turning_energy
 from ._tomas_law import unloading_force as unloading_force

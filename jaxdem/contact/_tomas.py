@@ -29,6 +29,12 @@ import jax.numpy as jnp
 
 from .._params import Params, hertz_time
 from ._model import ContactModel, Scales, register_model
+from ._tomas_energy import (
+    loading_escape_bound,
+    loading_potential,
+    potential_energy,
+    reachable_overlap,
+)
 from ._tomas_law import (
     APART,
     DAMPING_OVERLAPS,
@@ -40,15 +46,12 @@ from ._tomas_law import (
     YIELDING,
     ContactHistory,
     ContactLaw,
+    TomasOptions,
     adhesion_limit,
     contact_law,
     detachment_overlap,
-    loading_escape_bound,
-    loading_potential,
     loading_spring,
     phase_forces,
-    potential_energy,
-    reachable_overlap,
     scaled_law,
 )
 
@@ -96,6 +99,11 @@ class TomasModel(ContactModel):
     def options(self) -> dict[str, str]:
         return {"yield_law": self.yield_law, "damping_overlap": self.damping_overlap}
 
+    @property
+    def law_options(self) -> TomasOptions:
+        """The options the equations of the law read (`jaxdem.contact.TomasOptions`)."""
+        return TomasOptions(self.plastic, self.yield_law, self.damping_overlap)
+
     # ---- parameters and the start
 
     def coefficients(self, params: Params) -> tuple[ContactLaw, Scales]:
@@ -118,7 +126,7 @@ class TomasModel(ContactModel):
         return law.mass
 
     def forces(self, phase, s, v, memory: ContactHistory, law: ContactLaw):
-        return phase_forces(phase, s + memory.h_a, v, memory, law, self)
+        return phase_forces(phase, s + memory.h_a, v, memory, law, self.law_options)
 
     def guards(self, phase, s, v, memory: ContactHistory, law: ContactLaw, one_sided=False):
         """The phase's guards (module docstring); with `one_sided`, the range exit is
@@ -172,7 +180,7 @@ class TomasModel(ContactModel):
         range_s = jnp.where(first, zero, -law.separation)
         # Loading / yielding: turning point (0) or yield (1).
         h = s + memory.h_a
-        h_a = detachment_overlap(h, law, self)
+        h_a = detachment_overlap(h, law, self.law_options)
         turned = ContactHistory(h, h_a, memory.yielded)
         yielding = memory._replace(yielded=jnp.ones_like(memory.yielded))
         load_phase = jnp.where(first, UNLOADING, YIELDING)
@@ -230,7 +238,7 @@ class TomasModel(ContactModel):
         if not self.plastic:
             return jnp.where(approach, jnp.ones_like(energy), energy)
         loading = (phase == LOADING) | (phase == YIELDING)
-        bound = loading_escape_bound(h, v, law, self)
+        bound = loading_escape_bound(h, v, law, self.law_options)
         return jnp.where(loading, bound, jnp.where(approach, jnp.ones_like(energy), energy))
 
     def well_speed(self, memory: ContactHistory, law: ContactLaw):
@@ -274,7 +282,7 @@ class TomasModel(ContactModel):
             return jnp.where(phase == RANGE, dt_range, dt_elastic)
         # The largest overlap of the yielding phase: U_load is quadratic there (eq. 13).
         k_pl = law.plastic_stiffness
-        f = law.adhesion_force + loading_spring(h, law, self)
+        f = law.adhesion_force + loading_spring(h, law, self.law_options)
         kinetic2 = law.mass * v**2  # 2 x kinetic energy
         root = jnp.sqrt(f**2 + k_pl * kinetic2)
         reach = jnp.where(f > 0, kinetic2 / _positive(root + f), (root - f) / k_pl)
@@ -306,7 +314,9 @@ class TomasModel(ContactModel):
         (`Outcome.energy_plastic`)."""
         h = s + memory.h_a
         loading = (phase == LOADING) | (phase == YIELDING)
-        return jnp.where(loading, loading_potential(h, law, self), potential_energy(h, memory, law))
+        return jnp.where(
+            loading, loading_potential(h, law, self.law_options), potential_energy(h, memory, law)
+        )
 
     def overlap(self, s, memory: ContactHistory):
         return s + memory.h_a
@@ -316,7 +326,7 @@ class TomasModel(ContactModel):
         yet: the energy bound on it (`jaxdem.contact.reachable_overlap`, docs/model.md §3)."""
         h = s + memory.h_a
         loading = (phase == LOADING) | (phase == YIELDING)
-        reachable = reachable_overlap(h, v, law, self)
+        reachable = reachable_overlap(h, v, law, self.law_options)
         return jnp.where(stuck & loading, reachable, jnp.maximum(memory.h_u, h))
 
     def detachment_overlap(self, memory: ContactHistory):

@@ -12,7 +12,8 @@ Every branch is finite for every input, and so is its gradient: powers are taken
 `where`/`lax.cond` is evaluated and a NaN in an unused one would still poison gradients.
 
 Decisions taken where the paper is ambiguous (docs/model.md §2), each a named option of
-`jaxdem.TomasModel` (the contact model of this law, `jaxdem._tomas`):
+`jaxdem.TomasModel` (the contact model of this law, `jaxdem._tomas`) that the equations
+read from `TomasOptions`:
 
 - `yield_law="continuous"` (default): $F_{spring} = K h_Y^{3/2} + k_{pl}(h - h_Y)$ beyond yield.
   With eq. 11 as printed, eq. 13's $F = k_{pl}h$ is exactly half the Hertz force at $h_Y$ for every
@@ -21,11 +22,14 @@ Decisions taken where the paper is ambiguous (docs/model.md §2), each a named o
   touch, $h^{1/4}$ on first loading and $(h-h_A)^{1/4}$ on unloading/reloading, and not in the
   detachment range. `damping_overlap="total"` is eq. 7 as printed, $h^{1/4}$ for every $h > 0$,
   which keeps damping in $0 < h < h_A$ after the particle has left the deformed contact.
+
+This module holds the coefficients, the equations and the phases with their forces and
+history; the potentials and the stuck criterion built on them are in `_tomas_energy`.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -39,9 +43,6 @@ from .._params import (
     yield_overlap,
 )
 from ._model import Scales
-
-if TYPE_CHECKING:
-    from ._tomas import TomasModel
 
 Array = jax.Array
 
@@ -62,6 +63,20 @@ SMALL_STRAIN_LIMIT = 0.1
 
 YIELD_LAWS = ("continuous", "printed")
 DAMPING_OVERLAPS = ("elastic", "total")
+
+
+class TomasOptions(NamedTuple):
+    """The options of the law that its equations read: `plastic` (`False` for the paper's
+    elastic model: no yield, $h_A = 0$), `yield_law` (one of `YIELD_LAWS`) and
+    `damping_overlap` (one of `DAMPING_OVERLAPS`), as the module docstring describes them.
+
+    `jaxdem.TomasModel.law_options` builds them; the equations read only these three fields,
+    so a `jaxdem.TomasModel`, which has them, may be passed in their place.
+    """
+
+    plastic: bool = True
+    yield_law: str = "continuous"
+    damping_overlap: str = "elastic"
 
 
 class ContactLaw(NamedTuple):
@@ -187,7 +202,7 @@ def hertz_force(h: Array, stiffness: Array) -> Array:
 def tsuji_damping(overlap: Array, hdot: Array, alpha_d: Array, mass: Array, stiffness: Array):
     r"""Tsuji dissipation $F_{diss} = \alpha_d\sqrt{m^{eff}K}\,h^{1/4}\dot h$ (eqs. 6–7; N).
 
-    `overlap` is the elastic overlap the damping acts on (see `TomasModel.damping_overlap`);
+    `overlap` is the elastic overlap the damping acts on (see `TomasOptions.damping_overlap`);
     zero for `overlap <= 0`. $\dot h > 0$ is approach, so the force opposes the motion.
     """
     return alpha_d * jnp.sqrt(mass * stiffness) * _positive_power(overlap, 0.25) * hdot
@@ -251,7 +266,7 @@ def elastic_plastic_force(h: Array, plastic_stiffness: Array) -> Array:
     return plastic_stiffness * h
 
 
-def loading_spring(h: Array, law: ContactLaw, model: TomasModel) -> Array:
+def loading_spring(h: Array, law: ContactLaw, options: TomasOptions) -> Array:
     r"""Spring force on the first-loading curve, eq. 12 (N).
 
     $K h^{3/2}$ up to $h_Y$ (eq. 3); beyond it (elastic-plastic model only) the continuous law
@@ -259,17 +274,17 @@ def loading_spring(h: Array, law: ContactLaw, model: TomasModel) -> Array:
     (`yield_law="printed"`, which halves the force at $h_Y$).
     """
     elastic = hertz_force(h, law.stiffness)
-    if not model.plastic:
+    if not options.plastic:
         return elastic
     h_y = law.yield_overlap
-    if model.yield_law == "continuous":
+    if options.yield_law == "continuous":
         plastic = hertz_force(h_y, law.stiffness) + law.plastic_stiffness * (h - h_y)
     else:
         plastic = elastic_plastic_force(h, law.plastic_stiffness)
     return jnp.where(h > h_y, plastic, elastic)
 
 
-def detachment_overlap(h_u: Array, law: ContactLaw, model: TomasModel) -> Array:
+def detachment_overlap(h_u: Array, law: ContactLaw, options: TomasOptions) -> Array:
     r"""$h_A$ (m): where the Hertz unloading curve from $h_U$ meets the adhesion limit (eq. 9).
 
     Continuity at the turning point U, $F_{load}(h_U) = F_A(h_A) + K(h_U-h_A)^{3/2}$, is, with
@@ -282,14 +297,14 @@ def detachment_overlap(h_u: Array, law: ContactLaw, model: TomasModel) -> Array:
     then decreases monotonically on the convex cubic), which are differentiable. Below yield
     $h_A = 0$ exactly; the elastic model has $h_A = 0$ always.
     """
-    if not model.plastic:
+    if not options.plastic:
         return jnp.zeros_like(h_u)
     k, c = law.stiffness, law.limit_slope
     yielded = h_u > law.yield_overlap
 
     def solve(h_u):
         h = jnp.where(yielded, h_u, 2.0 * law.yield_overlap + 1.0)  # a safe value below yield
-        rhs = loading_spring(h, law, model) + c * h
+        rhs = loading_spring(h, law, options) + c * h
         z_hertz = jnp.cbrt(rhs / k)
         z_line = jnp.sqrt(rhs / _safe_nonzero(c))
         z = jnp.where(c > 0, jnp.minimum(z_hertz, z_line), z_hertz)
@@ -313,7 +328,7 @@ def unloading_force(h: Array, h_a: Array, law: ContactLaw) -> Array:
 
 
 # ----------------------------------------------------------------------------------------------
-# Phases, the force of each phase, the history and the potential.
+# Phases, the force of each phase and the history.
 
 
 def phase_forces(
@@ -322,7 +337,7 @@ def phase_forces(
     hdot: Array,
     history: ContactHistory,
     law: ContactLaw,
-    model: TomasModel,
+    options: TomasOptions,
 ) -> tuple[Array, Array]:
     r"""The conservative and the dissipative part of eq. 2, $(F_{spring}+F_{adh},\ F_{diss})$, in `phase`.
 
@@ -334,10 +349,10 @@ def phase_forces(
     # In the range phase the law is eq. 10 continued smoothly past the range's ends (the phase's
     # events end it there; `normal_force` reads the phase off h, so it cuts off at the edge).
     f_range = range_adhesion(h, h_a, law.adhesion_force, law.separation, law.limit_slope)
-    f_load = law.adhesion_force + loading_spring(h, law, model)
+    f_load = law.adhesion_force + loading_spring(h, law, options)
     f_unload = unloading_force(h, h_a, law)
     d_load = damp(h)
-    if model.damping_overlap == "elastic":
+    if options.damping_overlap == "elastic":
         d_range = jnp.zeros_like(h)
         d_unload = damp(h - h_a)
     else:
@@ -350,23 +365,25 @@ def phase_forces(
     return f_cons, f_diss
 
 
-def contact_phase(h: Array, history: ContactHistory, law: ContactLaw, model: TomasModel) -> Array:
+def contact_phase(
+    h: Array, history: ContactHistory, law: ContactLaw, options: TomasOptions
+) -> Array:
     """The phase of a state from the overlap and the history alone (for evaluating the law
     outside an integration; the integrator carries the phase and switches it at events)."""
     s = h - history.h_a
-    loading_phase = jnp.where(model.plastic & (h > law.yield_overlap), YIELDING, LOADING)
+    loading_phase = jnp.where(options.plastic & (h > law.yield_overlap), YIELDING, LOADING)
     contact = jnp.where(h >= history.h_u, loading_phase, UNLOADING)
     return jnp.where(s < -law.separation, APART, jnp.where(s <= 0, RANGE, contact))
 
 
 def advance_history(
-    h: Array, history: ContactHistory, law: ContactLaw, model: TomasModel
+    h: Array, history: ContactHistory, law: ContactLaw, options: TomasOptions
 ) -> ContactHistory:
     """The history after the overlap `h` was reached: $h_U \\leftarrow \\max(h_U, h)$, new $h_A$."""
     h_u = jnp.maximum(history.h_u, h)
     moved = h_u > history.h_u
-    h_a = jnp.where(moved, detachment_overlap(h_u, law, model), history.h_a)
-    yielded = history.yielded | (model.plastic & (h_u > law.yield_overlap))
+    h_a = jnp.where(moved, detachment_overlap(h_u, law, options), history.h_a)
+    yielded = history.yielded | (options.plastic & (h_u > law.yield_overlap))
     return ContactHistory(h_u, h_a, yielded)
 
 
@@ -375,7 +392,7 @@ def normal_force(
     hdot: Array,
     history: ContactHistory,
     law: ContactLaw,
-    model: TomasModel,
+    options: TomasOptions,
 ) -> tuple[Array, ContactHistory]:
     r"""The normal contact force of eq. 2, $F = F_{spring} + F_{adh} + F_{diss}$ (N), and the new history.
 
@@ -383,229 +400,7 @@ def normal_force(
     (eqs. 8/10), first loading (eqs. 3, 12–13; this advances $h_U$ and $h_A$), or
     unloading/reloading (eq. 9).
     """
-    new = advance_history(h, history, law, model)
-    phase = contact_phase(h, history, law, model)
-    f_cons, f_diss = phase_forces(phase, h, hdot, new, law, model)
+    new = advance_history(h, history, law, options)
+    phase = contact_phase(h, history, law, options)
+    f_cons, f_diss = phase_forces(phase, h, hdot, new, law, options)
     return f_cons + f_diss, new
-
-
-def range_potential(h: Array, history: ContactHistory, law: ContactLaw) -> Array:
-    r"""The potential of the range phase, $U$ of eq. 10 from the range edge (J), continued
-    analytically past the range's ends like `range_adhesion` (whose negative derivative it is):
-
-    $U = F_{h0}(|a|^2/u - |a|/2) + P(|a|/8 - |a|^3/(2u^2))$, $u = |a_{F0}| - s$, $s = h - h_A$,
-    $P = \pi R p_f\kappa_p h_A$; $U = 0$ at the edge $s = a_{F0}$ and $U > 0$ beyond it (the
-    continued attraction would pull the particle back).
-    """
-    return _range_potential(h - history.h_a, history.h_a, law)
-
-
-def _range_potential(s: Array, h_a: Array, law: ContactLaw) -> Array:
-    """`range_potential` of the elastic overlap $s = h - h_A$."""
-    sep = law.separation
-    p = law.limit_slope * h_a
-    u = sep - jnp.minimum(s, 0.5 * sep)  # >= sep/2 > 0, as in `range_adhesion`
-    return law.adhesion_force * (sep**2 / u - sep / 2) + p * (sep / 8 - sep**3 / (2 * u**2))
-
-
-def potential_energy(h: Array, history: ContactHistory, law: ContactLaw) -> Array:
-    r"""Potential $U(h)$ (J) along the current elastic branch, from the range edge ($U = 0$ there).
-
-    Detachment range, $u = |a_{F0}| - s$ with $s = h - h_A$ and $P = \pi R p_f\kappa_p h_A$:
-    $U = F_{h0}(|a|^2/u - |a|/2) + P(|a|/8 - |a|^3/(2u^2))$ (the integral of eq. 10).
-    Unloading branch: $U = U(h_A) + F_A(h-h_A) + \tfrac25 K(h-h_A)^{5/2}$.
-    $-U$ is the work needed to climb out of the well; damping only removes energy, so once
-    $\tfrac12 m\dot h^2 + U < 0$ the particle is stuck for good (docs/model.md §3).
-    """
-    sep = law.separation
-    s = h - history.h_a
-    p = law.limit_slope * history.h_a
-    u_range = _range_potential(jnp.clip(s, -sep, 0.0), history.h_a, law)
-    u_contact = law.adhesion_force * sep / 2 - 3.0 * p * sep / 8
-    f_a = adhesion_limit(history.h_a, law.adhesion_force, law.limit_slope)
-    u_branch = u_contact + f_a * s + 0.4 * law.stiffness * _positive_power(s, 2.5)
-    return jnp.where(s < -sep, jnp.zeros_like(h), jnp.where(s <= 0, u_range, u_branch))
-
-
-# ----------------------------------------------------------------------------------------------
-# The stuck criterion before the turning point: a bound on the escape energy of every future
-# turning point (docs/model.md §3).
-
-
-def loading_potential(h: Array, law: ContactLaw, model: TomasModel) -> Array:
-    r"""Potential $U_{load}(h)$ (J) along the first-loading curve, $h \ge 0$, from the range
-    edge: the jump-in well $F_{h0}|a_{F0}|/2$ (the integral of eq. 8) plus
-    $\int_0^h F_{load} = F_{h0}h + \int_0^h F_{spring}$, with eq. 12's spring
-    ($\tfrac25Kh^{5/2}$ up to $h_Y$; beyond it $\tfrac25Kh_Y^{5/2} + Kh_Y^{3/2}(h-h_Y) +
-    \tfrac12k_{pl}(h-h_Y)^2$ for the continuous law, $\tfrac25Kh_Y^{5/2} +
-    \tfrac12k_{pl}(h^2-h_Y^2)$ as printed)."""
-    h = jnp.maximum(h, 0.0)
-    hertz = 0.4 * law.stiffness * _positive_power(h, 2.5)
-    well = law.adhesion_force * (0.5 * law.separation + h)
-    if not model.plastic:
-        return well + hertz
-    h_y = law.yield_overlap
-    d = jnp.maximum(h - h_y, 0.0)
-    at_yield = 0.4 * law.stiffness * _positive_power(h_y, 2.5)
-    if model.yield_law == "continuous":
-        beyond = at_yield + hertz_force(h_y, law.stiffness) * d + 0.5 * law.plastic_stiffness * d**2
-    else:
-        beyond = at_yield + 0.5 * law.plastic_stiffness * d * (h + h_y)
-    return well + jnp.where(h > h_y, beyond, hertz)
-
-
-def _hertz_zero(law: ContactLaw) -> Array:
-    """$(|F_{h0}|/K)^{2/3}$: where Hertz repulsion balances the jump-in adhesion."""
-    return jnp.cbrt((jnp.abs(law.adhesion_force) / law.stiffness) ** 2)
-
-
-def inward_well(h: Array, law: ContactLaw, model: TomasModel) -> Array:
-    r"""$W_{in}(h) = \int_h^\infty \max(0, -F_{load})\,dh'$ (J): the work the net attraction can
-    still do on a particle moving inward from $h$ along the first-loading curve.
-
-    $F_{load} = F_{h0} + F_{spring}$ increases on each piece of eq. 12 (below and beyond $h_Y$;
-    the printed law drops at $h_Y$), so it is negative up to one zero per piece and
-    $W_{in} = \sum_{pieces} U_{load}(\min(\max(h, lo), h^*)) - U_{load}(h^*)$ with
-    `loading_potential`; 0 without adhesion.
-    """
-    zero_1 = _hertz_zero(law)
-    if not model.plastic:
-        return loading_potential(jnp.minimum(h, zero_1), law, model) - loading_potential(
-            zero_1, law, model
-        )
-    h_y = law.yield_overlap
-    rest = jnp.abs(law.adhesion_force)
-    if model.yield_law == "continuous":
-        rest = rest - hertz_force(h_y, law.stiffness)
-        zero_2 = h_y + jnp.maximum(rest, 0.0) / law.plastic_stiffness
-    else:
-        zero_2 = jnp.maximum(rest / law.plastic_stiffness, h_y)
-    zero_1 = jnp.minimum(zero_1, h_y)
-    u = lambda x: loading_potential(x, law, model)  # noqa: E731
-    below = u(jnp.minimum(h, zero_1)) - u(zero_1)
-    beyond = u(jnp.minimum(jnp.maximum(h, h_y), zero_2)) - u(zero_2)
-    return below + beyond
-
-
-def turning_energy(
-    h_u: Array, law: ContactLaw, model: TomasModel, h_a: Array | None = None
-) -> Array:
-    r"""$G(h_U)$ (J): the mechanical energy of a particle at rest at a turning point $h_U$, on the
-    unloading branch that the turn creates ($h_A$ from eq. 9, `detachment_overlap`, unless
-    given), measured from that branch's range edge (`potential_energy`). The particle can leave
-    only if $G(h_U) > 0$: from then on damping only removes energy."""
-    h_a = detachment_overlap(h_u, law, model) if h_a is None else h_a
-    history = ContactHistory(h_u, h_a, jnp.zeros(jnp.shape(h_u), dtype=bool))
-    return potential_energy(h_u, history, law)
-
-
-def loading_escape_bound(h: Array, hdot: Array, law: ContactLaw, model: TomasModel) -> Array:
-    r"""An upper bound (J) on $G(x)$ at every overlap $x$ that a particle loading at
-    $(h, \dot h)$ passes before it turns, its turning point included: if it is negative the
-    particle is stuck, though it has not turned yet (docs/model.md §3). It decides the soft,
-    strongly damped contacts that creep towards equilibrium and never reach $\dot h = 0$.
-
-    The argument. On its way from $h$ to $x$ the particle spends kinetic energy against
-    $F_{load}$ and damping: $\int_h^x F_{load} \le \tfrac12 m\dot h^2$. Along the loading curve
-    $G' = F_{load}$ below yield ($h_A = 0$, $G = U_{load}$) and beyond it, differentiating
-    eq. 9's continuity condition,
-
-    $$G'(x) = A(z)\,F_{load}(x) - \frac{c\,(3Kz - 2k_{pl})(3|a_{F0}|/8 + z^2)}{3Kz + 2c},\qquad
-      A(z) = \frac{2(k_{pl} + c)}{3Kz + 2c},$$
-
-    with $z = (x - h_A)^{1/2}$ and $c = \pi R p_f\kappa_p$. Beyond yield $3Kz \ge 4.7\,k_{pl}$
-    (eq. 11 makes $3K h_Y^{1/2} = 6k_{pl}$), so the second term is $\le 0$ and $A < 1$ falls
-    as $z$ grows; with $A = 1$ below yield, $G' \le A F_{load}$ with $A$ non-increasing. For
-    the continuous law $F_{load}$ rises through a single zero $h^*$, so with
-    $A^* = A(\max(h, h^*))$: $AF_{load} \le A^*F_{load}$ on both sides of $h^*$, and
-
-    $$G(x) \le G(h) + A^*\,\tfrac12 m\dot h^2.$$
-
-    For the elastic model ($A = 1$, $G = U_{load}$) this is the mechanical energy itself. The
-    printed yield law drops the force at $h_Y$, so $F_{load}$ may change sign twice; there
-    $G(x) \le G(h) + A_h(\tfrac12 m\dot h^2 + W_{in}(h)) + J$, from
-    $\max(0, F) = F + \max(0, -F)$, with $A_h = A(h)$, the rest of the well $W_{in}$
-    (`inward_well`) and $J \ge 0$ the rise of $G$ at $h_Y$ (0 once $h > h_Y$). Internal or SI
-    units alike.
-    """
-    kinetic = 0.5 * law.mass * hdot**2
-    if not model.plastic:
-        return turning_energy(h, law, model) + kinetic
-    h_y = law.yield_overlap
-    if model.yield_law == "continuous":
-        x = jnp.maximum(h, _last_force_zero(law, model))
-        h_a_x = detachment_overlap(x, law, model)
-        # (Past the force's last zero x = h: one solve for h_A, not two.)
-        h_a = _cond(x > h, lambda: detachment_overlap(h, law, model), lambda: h_a_x)
-        return turning_energy(h, law, model, h_a) + _turning_factor(x, law, model, h_a_x) * kinetic
-    g = turning_energy(h, law, model)
-    bound = g + _turning_factor(h, law, model) * (kinetic + inward_well(h, law, model))
-    # G may rise at h_Y, where the printed law halves the force: count a rise.
-    above = turning_energy(h_y * (1.0 + 1e-7) + 1e-30, law, model)
-    below = loading_potential(h_y, law, model)
-    return bound + jnp.where(h < h_y, jnp.maximum(above - below, 0.0), 0.0)
-
-
-def _turning_factor(
-    x: Array, law: ContactLaw, model: TomasModel, h_a: Array | None = None
-) -> Array:
-    r"""$A$ of `loading_escape_bound`: $2(k_{pl}+c)/(3Kz+2c)$ at and beyond yield, 1 below
-    ($h_A$ at $x$ from `detachment_overlap`, unless given)."""
-    k, c, k_pl = law.stiffness, law.limit_slope, law.plastic_stiffness
-    h_a = detachment_overlap(x, law, model) if h_a is None else h_a
-    z = jnp.sqrt(jnp.maximum(x - h_a, 0.0))
-    a = 2.0 * (k_pl + c) / _safe_nonzero(3.0 * k * z + 2.0 * c)
-    return jnp.where(x >= law.yield_overlap, jnp.minimum(a, 1.0), 1.0)
-
-
-def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, model: TomasModel) -> Array:
-    r"""The largest overlap (same units as `h`) that a particle loading at $(h, \dot h)$ can
-    reach on the first-loading curve: the root $x \ge \max(h, h^*)$ of
-    $U_{load}(x) = \tfrac12 m\dot h^2 + U_{load}(h)$, $h^*$ the last zero of $F_{load}$. Damping
-    only lowers it, so it bounds the turning point from above; it is the `max_overlap` of an
-    impact found stuck before it turned (`jaxdem.Outcome`).
-
-    $U_{load}$ increases beyond $h^*$, so the root is bracketed by doubling and bisected (64
-    steps of each, finite for every input); one Newton step from the bracket's upper end gives
-    the implicit derivative.
-    """
-    energy = 0.5 * law.mass * hdot**2 + loading_potential(h, law, model)
-    sg = jax.lax.stop_gradient
-    # The bracket is found on stopped values; the derivative comes from the Newton step.
-    law_ = jax.tree.map(sg, law)
-    u = lambda x: loading_potential(x, law_, model)  # noqa: E731
-    lo_ = sg(jnp.maximum(h, _last_force_zero(law, model)))
-    energy_ = sg(energy)
-    scale_ = jnp.maximum(lo_, law_.separation)
-
-    def widen(_, width):
-        return jnp.where(u(lo_ + width) < energy_, 2.0 * width, width)
-
-    width = jax.lax.fori_loop(0, 64, widen, scale_)
-
-    def halve(_, bracket):
-        a, b = bracket
-        mid = 0.5 * (a + b)
-        below = u(mid) < energy_
-        return jnp.where(below, mid, a), jnp.where(below, b, mid)
-
-    _, top = jax.lax.fori_loop(0, 64, halve, (lo_, lo_ + width))
-    force = law.adhesion_force + loading_spring(top, law, model)
-    step = (loading_potential(top, law, model) - energy) / _safe_nonzero(force)
-    return jnp.where(force > 0, top - step, top)
-
-
-def _last_force_zero(law: ContactLaw, model: TomasModel) -> Array:
-    """The overlap beyond which $F_{load} = F_{h0} + F_{spring} > 0$ (eq. 12)."""
-    zero = _hertz_zero(law)
-    if not model.plastic:
-        return zero
-    h_y = law.yield_overlap
-    rest = jnp.abs(law.adhesion_force)
-    if model.yield_law == "continuous":
-        beyond = (
-            h_y + jnp.maximum(rest - hertz_force(h_y, law.stiffness), 0.0) / law.plastic_stiffness
-        )
-        return jnp.where(zero <= h_y, zero, beyond)
-    beyond = rest / law.plastic_stiffness
-    return jnp.where(beyond > h_y, beyond, jnp.minimum(zero, h_y))
