@@ -74,24 +74,29 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._params import (
-    HERTZ_TIME_FACTOR,
-    Params,
-    concrete,
-    effective_mass,
-    effective_modulus,
-    restitution_from_damping,
-    show_value,
-)
+from .._params import HERTZ_TIME_FACTOR, Params, concrete, restitution_from_damping, show_value
 from ._dmt import _power
-from ._jkr import DETACHMENTS, U_END, contact_radius, jkr_force, jkr_overlap, jkr_potential
-from ._model import ContactModel, Scales, register_model
+from ._jkr import DETACHMENTS, U_END, jkr_overlap
+from ._model import ContactModel, register_model
+from ._thornton_ning_curves import (
+    TNCoefficients,
+    TNHistory,
+    _break_overlap,
+    _curve_work,
+    _safe,
+    break_potential,
+    elastic_curve,
+    loading_curve,
+    max_surface_energy,
+    plastic_curve_stiffness,
+    scaled_coefficients,
+    turning_point,
+)
 
 Array = jax.Array
 
@@ -111,100 +116,6 @@ ALPHA_D_MAX = math.sqrt(5.0)
 #: A plastically loading particle that can load at most this fraction of its overlap further
 #: is decided by the bound on its turning points (`escape_energy`).
 CREEP = 1e-3
-
-#: Golden-section steps for $\delta^*$ (`TNCoefficients.x_star`): $0.618^{60} = 3\cdot10^{-13}$
-#: of the bracket.
-_GOLDEN_STEPS = 60
-
-
-class TNCoefficients(NamedTuple):
-    """Thornton & Ning's law in internal units (module docstring)."""
-
-    adhesive: Array  # w > 0
-    d_ratio: Array  # JKR length unit D = (2 pi w / E*)^{2/3} R^{1/3}, in delta_y0
-    a_ratio: Array  # JKR radius unit A = (2 pi w R^2 / E*)^{1/3}, in (R delta_y0)^{1/2}
-    f_ratio: Array  # JKR force unit 4 pi w R, in K delta_y0^{3/2}
-    x_y: Array  # yield overlap delta_y (< 0: yields as the contact forms)
-    a_y: Array  # yield contact radius
-    f_y: Array  # yield force F_y
-    k_p: Array  # plastic stiffness pi p_y R
-    alpha_d: Array
-    x_star: Array  # delta*, the turning point whose unloading curve breaks lowest
-    u_break_min: Array  # U_break(delta*)
-
-
-class TNHistory(NamedTuple):
-    """The contact history (internal units): the largest overlap at the last turning point,
-    $R_p/R$, $\\delta_p$, the origin of the state ($\\delta = x + $ `x_o`: 0 before the first
-    turning point, then the break point of the unloading curve) and whether the contact has
-    yielded (1) or not (0)."""
-
-    x_max: Array
-    rho: Array
-    x_p: Array
-    x_o: Array
-    yielded: Array
-
-
-def _safe(x, ok):
-    return jnp.where(ok, x, jnp.ones_like(x))
-
-
-def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
-    r"""The elastic curve of radius $\rho R$ at overlap `x_rel` from its contact point:
-    `(F, a, U)` — force, contact radius and potential ($U = 0$ at `x_rel` = 0). JKR for
-    $w > 0$ (`jaxdem._jkr`, in the curve's own JKR units: length $D\rho^{1/3}$, radius
-    $A\rho^{2/3}$, force $4\pi w R\rho$), Hertz for $w = 0$."""
-    cube_root = jnp.cbrt(rho)  # (cheaper than pow, and this runs at every step)
-    d = _safe(c.d_ratio, c.adhesive) * cube_root
-    u = contact_radius(x_rel / d)
-    f_unit = c.f_ratio * rho
-    jkr = (f_unit * jkr_force(u), _safe(c.a_ratio, c.adhesive) * cube_root**2 * u * u)
-    u_jkr = f_unit * d * jkr_potential(u)
-    root = jnp.sqrt(rho)
-    hertz = (root * _power(x_rel, 1.5), _power(rho * x_rel, 0.5))
-    u_hertz = 0.4 * root * _power(x_rel, 2.5)
-    pick = lambda a, b: jnp.where(c.adhesive, a, b)  # noqa: E731
-    return pick(jkr[0], hertz[0]), pick(jkr[1], hertz[1]), pick(u_jkr, u_hertz)
-
-
-def _break_overlap(rho: Array, c: TNCoefficients, u_end: float) -> Array:
-    """`x_rel` where the curve of radius $\\rho R$ breaks (0 without adhesion)."""
-    d = c.d_ratio * jnp.cbrt(rho)
-    return jnp.where(c.adhesive, d * jkr_overlap(u_end), 0.0)
-
-
-def _curve_work(x_rel: Array, rho: Array, c: TNCoefficients, u_end: float) -> Array:
-    r"""$U(x_{rel}) - U(x_{break})$ on the elastic curve of radius $\rho R$: the work it gives
-    back from `x_rel` to its break point (each term of order one near the break, float32)."""
-    cube_root = jnp.cbrt(rho)
-    d = _safe(c.d_ratio, c.adhesive) * cube_root
-    u = contact_radius(x_rel / d)
-    jkr = c.f_ratio * rho * d * (jkr_potential(u) - jkr_potential(u_end * jnp.ones_like(u)))
-    hertz = 0.4 * jnp.sqrt(rho) * _power(x_rel, 2.5)
-    return jnp.where(c.adhesive, jkr, hertz)
-
-
-def yield_radius(g: Array) -> Array:
-    r"""Eq. 65 in internal units, $a - g/a^{1/2} = 1$ with $g = (2wE^*/(\pi a_{y0}))^{1/2}/p_y$:
-    $y = a^{1/2}$ solves $y^3 - y - g = 0$ (Newton from $y = 1 + g$, above the root:
-    monotone)."""
-
-    def newton(_, y):
-        return y - (y**3 - y - g) / (3.0 * y**2 - 1.0)
-
-    y = jax.lax.fori_loop(0, 40, newton, 1.0 + g)
-    return y * y
-
-
-def max_surface_energy(params: Params) -> Array:
-    r"""The largest work of adhesion of Thornton & Ning's range (J/m²): yield past first contact,
-    $a_y > (2\pi wR^2/E^*)^{1/3}$, the JKR radius at $\delta = 0$. There the central JKR
-    pressure (eq. 65) is $E^*a/(\pi R)$, so $p_y > (2wE^{*2}/(\pi^2R))^{1/3}$:
-    $w_{max} = \pi^2Rp_y^3/(2E^{*2})$."""
-    e_star = effective_modulus(params)
-    p_y = jnp.asarray(params.yield_strength)
-    return math.pi**2 * jnp.asarray(params.r_eff) * p_y**3 / (2.0 * e_star**2)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,35 +174,7 @@ class ThorntonNingModel(ContactModel):
             )
 
     def coefficients(self, params: Params):
-        e_star = effective_modulus(params)
-        r = jnp.asarray(params.r_eff)
-        w = jnp.asarray(params.surface_energy)
-        p_y = jnp.asarray(params.yield_strength)
-        length = (math.pi * p_y / (2.0 * e_star)) ** 2 * r
-        stiffness = (4.0 / 3.0) * e_star * jnp.sqrt(r)
-        force = stiffness * length**1.5
-        mass = effective_mass(params)
-        adhesive = w > 0
-        w_safe = _safe(w, adhesive)
-        d_ratio = (2 * math.pi * w_safe / e_star) ** (2 / 3) * r ** (1 / 3) / length
-        a_ratio = (2 * math.pi * w_safe * r**2 / e_star) ** (1 / 3) / jnp.sqrt(r * length)
-        f_ratio = jnp.where(adhesive, 4.0 * math.pi * w * r / force, 0.0)
-        a_y0 = math.pi * r * p_y / (2.0 * e_star)
-        g = jnp.where(adhesive, jnp.sqrt(2.0 * w_safe * e_star / (math.pi * a_y0)), 0.0) / p_y
-        a_y = yield_radius(g)
-        # The yield point on the loading curve: delta = a^2 - D (a/A)^{1/2}, F = a^3 - ...
-        hertz_a = a_y / _safe(a_ratio, adhesive)
-        x_y = a_y**2 - jnp.where(adhesive, d_ratio * jnp.sqrt(hertz_a), 0.0)
-        f_y = a_y**3 - f_ratio * hertz_a**1.5
-        k_p = math.pi * p_y * r * length / force
-        zero = jnp.zeros_like(x_y)
-        c = TNCoefficients(
-            adhesive, d_ratio, a_ratio, f_ratio, x_y, a_y, f_y, k_p,
-            jnp.asarray(params.alpha_d), zero, zero,
-        )  # fmt: skip
-        x_star = self._lowest_break(c)
-        c = c._replace(x_star=x_star, u_break_min=self._break_potential(x_star, c))
-        return c, Scales(length, force, jnp.sqrt(mass * length / force), mass)
+        return scaled_coefficients(params, self.plastic_loading, self.u_end)
 
     def sticking_velocity_estimate(self, params: Params) -> Array:
         """JKR's $V_s/e(\alpha_d)$ on the loading curve (0 without adhesion: nothing sticks
@@ -331,54 +214,9 @@ class ThorntonNingModel(ContactModel):
         $\delta = 0$), outside their model: such impacts are marked `valid = False`."""
         return c.x_y > 0
 
-    def _plastic(self, x, a, c: TNCoefficients):
-        """`(F, U - U_y)` on the plastic loading curve at overlap `x` and contact radius `a`
-        (module docstring), from the yield point."""
-        dx = x - c.x_y
-        linear = c.f_y * dx + 0.5 * c.k_p * dx * dx
-        if self.plastic_loading == "eq19":
-            return c.f_y + c.k_p * dx, linear
-        # In s = a^{1/2}: delta = s^4 - D^{3/4} s, F = F_y + k_p dx + q (s - s_y) with
-        # q = k_p D^{3/4} - (8 pi w E*)^{1/2} a_y; int (s - s_y) d delta is a polynomial in S.
-        d34 = jnp.where(c.adhesive, c.a_ratio**1.5, 0.0)
-        adhesion = c.f_ratio / _safe(c.a_ratio, c.adhesive) ** 1.5  # (8 pi w E*)^{1/2}
-        q = c.k_p * d34 - adhesion * c.a_y
-        s_y = jnp.sqrt(c.a_y)
-        big_s = jnp.sqrt(a) - s_y
-        s2 = big_s * big_s
-        area = s2 * (2 * s_y**3 + big_s * (4 * s_y**2 + big_s * (3 * s_y + 0.8 * big_s)))
-        return c.f_y + c.k_p * dx + q * big_s, linear + q * (area - 0.5 * d34 * s2)
-
-    def _plastic_stiffness(self, x, c: TNCoefficients):
-        r"""$dF/d\delta$ on the plastic loading curve (eq. 69): $k_p + q/(4s^3 - D^{3/4})$,
-        increasing towards $k_p$ with $a$ (inside the law's range)."""
-        if self.plastic_loading == "eq19":
-            return c.k_p
-        d34 = jnp.where(c.adhesive, c.a_ratio**1.5, 0.0)
-        adhesion = c.f_ratio / _safe(c.a_ratio, c.adhesive) ** 1.5
-        a = elastic_curve(jnp.maximum(x, 0.0), jnp.ones_like(x), c)[1]
-        slope = 4.0 * a**1.5 - d34
-        ok = slope > 0
-        return c.k_p + (c.k_p * d34 - adhesion * c.a_y) / _safe(slope, ok) * ok
-
     def _loading(self, x, c: TNCoefficients):
-        """`(F, a, U)` on first loading at overlap `x`: the elastic curve, then the plastic
-        loading curve beyond yield (from $\\delta = 0$ if it yields as it forms)."""
-        one = jnp.ones_like(x)
-        f_el, a_el, u_el = elastic_curve(x, one, c)
-        start = jnp.maximum(c.x_y, 0.0)
-        u_start = elastic_curve(start, one, c)[2]
-        f_pl, du_pl = self._plastic(x, a_el, c)
-        if self.plastic_loading == "eq19":
-            a_pl = _power(c.a_y**2 + x - c.x_y, 0.5)
-        else:
-            a_pl = a_el
-        # (from delta = 0 where it yields as it forms: the plastic work is counted from there)
-        du_start = self._plastic(start, elastic_curve(start, one, c)[1], c)[1]
-        u_pl = u_start + du_pl - jnp.where(c.x_y < 0, du_start, 0.0)
-        plastic = x > c.x_y
-        pick = lambda a, b: jnp.where(plastic, a, b)  # noqa: E731
-        return pick(f_pl, f_el), pick(a_pl, a_el), pick(u_pl, u_el)
+        """`(F, a, U)` on first loading at overlap `x` (`loading_curve`)."""
+        return loading_curve(x, c, self.plastic_loading)
 
     def _unloading(self, x, memory: TNHistory, c: TNCoefficients):
         """`(F, a, U)` on the unloading curve at state `x` (from its break point); $U$
@@ -398,34 +236,8 @@ class ThorntonNingModel(ContactModel):
         return elastic_curve(_break_overlap(one, c, self.u_end), one, c)[2]
 
     def _break_potential(self, x, c: TNCoefficients):
-        r"""$U_{break}(\delta_t) = U(\delta_t) - W_{back}(\delta_t)$: the potential at the break
-        point of the unloading curve of a turning point at overlap `x` (module docstring)."""
-        turned = self.turn(x, c)
-        back = _curve_work(x - turned.x_p, turned.rho, c, self.u_end)
-        return self._loading(x, c)[2] - back
-
-    def _lowest_break(self, c: TNCoefficients):
-        r"""$\delta^*$: the turning point past yield whose unloading curve breaks at the lowest
-        potential $U_{break}$, by golden section on the contact radius from yield to 16 times
-        it ($U_{break}$ falls just past yield where $F_y < 0$, then rises: one minimum,
-        `tests/test_thornton_ning.py`)."""
-        one = jnp.ones_like(c.x_y)
-        a_lo = jnp.maximum(c.a_y, elastic_curve(0.0 * one, one, c)[1])
-        d34 = jnp.where(c.adhesive, c.a_ratio**1.5, 0.0)
-        overlap = lambda a: a * a - d34 * jnp.sqrt(a)  # noqa: E731  (the JKR relation)
-        ratio = 0.5 * (math.sqrt(5.0) - 1.0)
-
-        def golden(_, bracket):
-            lo, hi = bracket
-            left, right = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-            u_left = self._break_potential(overlap(left), c)
-            lower = u_left < self._break_potential(overlap(right), c)
-            return jnp.where(lower, lo, left), jnp.where(lower, right, hi)
-
-        lo, hi = jax.lax.fori_loop(0, _GOLDEN_STEPS, golden, (a_lo, 16.0 * a_lo))
-        x_lo, x_min = overlap(a_lo), overlap(0.5 * (lo + hi))
-        lower = self._break_potential(x_min, c) < self._break_potential(x_lo, c)
-        return jnp.where(lower, x_min, x_lo)
+        """$U_{break}$ at a turning point at overlap `x` (`break_potential`)."""
+        return break_potential(x, c, self.plastic_loading, self.u_end)
 
     # ---- the dynamics
 
@@ -486,19 +298,8 @@ class ThorntonNingModel(ContactModel):
         return x - 2.0 * neck * back
 
     def turn(self, x, c: TNCoefficients) -> TNHistory:
-        """The history after a turning point at overlap `x`: $R_p$ and $\\delta_p$ (module
-        docstring)."""
-        yielded = x > c.x_y
-        f_max, a_max, _ = self._loading(x, c)
-        ratio = a_max / _safe(c.a_ratio, c.adhesive)
-        adhesion = c.f_ratio * _power(ratio, 1.5)
-        rho = a_max**3 / _safe(f_max + adhesion, yielded)
-        d_adh = jnp.where(c.adhesive, c.d_ratio * _power(ratio, 0.5), 0.0)
-        x_rel = a_max**2 / _safe(rho, yielded) - d_adh
-        rho = jnp.where(yielded, rho, jnp.ones_like(x))
-        x_p = jnp.where(yielded, x - x_rel, jnp.zeros_like(x))
-        x_o = x_p + _break_overlap(rho, c, self.u_end)
-        return TNHistory(x, rho, x_p, x_o, yielded.astype(x.dtype))
+        """The history after a turning point at overlap `x` (`turning_point`)."""
+        return turning_point(x, c, self.plastic_loading, self.u_end)
 
     def jump(self, phase, index, x, v, memory: TNHistory, c: TNCoefficients):
         first = index == 0
@@ -560,7 +361,7 @@ class ThorntonNingModel(ContactModel):
         $\tfrac12k\Delta^2 + F\Delta \le \tfrac12\dot\delta^2$ bounds it with $k$ and $F$ at
         `delta`."""
         f = self._loading(delta, c)[0]
-        k = jnp.maximum(self._plastic_stiffness(delta, c), 1e-3 * c.k_p)
+        k = jnp.maximum(plastic_curve_stiffness(delta, c, self.plastic_loading), 1e-3 * c.k_p)
         kinetic2 = v * v
         root = jnp.sqrt(f * f + k * kinetic2)
         return jnp.where(f > 0, kinetic2 / _safe(root + f, root + f > 0), (root - f) / k)
