@@ -17,8 +17,8 @@ and returns the numbers. It imports matplotlib and tqdm lazily; the core never i
 module. Run it in float64 (`jax.config.update("jax_enable_x64", True)`, as the CLI does).
 
 The experiments live in `jaxdem._paper` (the paper's values, every single impact of the report,
-the paths continued past sticking, the Fig. 5 data), the figures and prose in `jaxdem._report`;
-this module runs them in order and writes `REPORT.md`.
+the paths continued past sticking, the Fig. 5 data), the figures and prose in `jaxdem._report`
+and `_report_impacts` (Figs. 2–4); this module runs them in order and writes `REPORT.md`.
 """
 
 from __future__ import annotations
@@ -34,13 +34,8 @@ import jax
 import jax.numpy as jnp
 
 from ._experiments import FULL, SMOKE, Batch
-from ._report import (
-    _agreement_section,
-    _fig5_section,
-    _impacts_section,
-    _parameters_section,
-    _xi_section,
-)
+from ._report import _agreement_section, _fig5_section, _parameters_section, _xi_section
+from ._report_impacts import _impacts_section
 
 REPORT_NAME = "REPORT.md"
 
