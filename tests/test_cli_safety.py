@@ -42,7 +42,7 @@ def _snapshot(root) -> dict[str, bytes]:
 @pytest.fixture
 def no_work(monkeypatch):
     """Every function that would compute fails the test if a refused command reaches it."""
-    import jaxdem.studies._calibrate
+    import jaxdem.studies._curve_fit
     import jaxdem.studies._impact
     import jaxdem.studies._sweep
     import jaxdem.studies._vcs
@@ -55,7 +55,7 @@ def no_work(monkeypatch):
         (jaxdem.studies._sweep, "sweep_to_zarr"),
         (jaxdem.studies._impact, "impact"),
         (jaxdem.studies._vcs, "critical_sticking_velocity"),
-        (jaxdem.studies._calibrate, "fit_restitution_curve"),
+        (jaxdem.studies._curve_fit, "fit_restitution_curve"),
     ]:
         monkeypatch.setattr(module, name, forbidden)
 
@@ -314,12 +314,12 @@ def test_fit_refuses_data_that_cannot_determine_it(curve, capsys, monkeypatch):
     far below), or e does not depend on the parameter (the elastic law never yields: e is
     independent of p_f): refused before the fit, which is never called."""
     import jaxdem
-    import jaxdem.studies._calibrate
+    import jaxdem.studies._curve_fit
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the fit ran")
 
-    monkeypatch.setattr(jaxdem.studies._calibrate, "fit_restitution_curve", forbidden)
+    monkeypatch.setattr(jaxdem.studies._curve_fit, "fit_restitution_curve", forbidden)
     slow = curve("slow.csv", "v0,e\n0.001,0.5\n0.0015,0.4\n0.002,0.3\n")
     v_cs = float(jaxdem.sticking_velocity_estimate(jaxdem.limestone()))
     assert v_cs > 0.01  # the energy estimate of v_cs (docs/model.md §5): all of slow.csv sticks

@@ -15,7 +15,8 @@ import numpy as np
 from .._params import Params, check_params, check_velocity, tabor_parameter
 from ..contact import resolve_model
 from ..integrate import STATUS_NAMES
-from ._impact import Outcome, impact
+from ._impact import impact
+from ._outcome import Outcome
 from ._vcs import VCS_STATUS_NAMES, critical_sticking_velocity
 
 #: The laws compared by default, in the order of the table.

@@ -30,12 +30,12 @@ from ..contact import ContactModel
 from ..io import Axis, SweepTable, run_chunks
 from ._impact import (
     DEFAULT_STEPS_PER_CONTACT,
-    OUTCOME_FIELDS,
     impact,
     impact_options,
     options_meta,
     traced_steps,
 )
+from ._outcome import OUTCOME_FIELDS
 
 Array = jax.Array
 
@@ -305,22 +305,7 @@ def sweep_to_zarr(
     from ..io import INPUTS, ZarrGrid, block_shape, dataset_attrs, fingerprint
 
     xr = _require_zarr()
-    if "trajectory" in options:
-        raise ValueError("sweep_to_zarr() records no trajectories")
-    if jax.process_count() > 1:
-        raise ValueError(
-            "sweep_to_zarr() runs on one host (sharded over its devices); across hosts use "
-            "sweep(..., checkpoint=DIR)"
-        )
-    if "v0" not in axes:
-        raise ValueError("axes must include 'v0' (m/s), e.g. axes={'v0': [0.1, 1.0]}")
-    if not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
-    if adhesion_scaling == "proportional" and np.size(axes.get("adhesion_force", 0.0)) > 1:
-        raise ValueError(
-            "adhesion_scaling='proportional' rescales every adhesion_force by R_eff/0.3 um, so "
-            "a swept adhesion_force would not be the force used: sweep it with 'fixed'"
-        )
+    _check_zarr_arguments(axes, chunk_size, adhesion_scaling, options)
     dtype = jax.dtypes.canonicalize_dtype(np.float64)  # float32 unless x64 is on, as `sweep`
     for name in axes:
         if name not in INPUTS:
@@ -334,14 +319,7 @@ def sweep_to_zarr(
         disk,
         advice="give its axes fewer values, or a smaller chunk_size (--chunk-size)",
     )
-    values = {}
-    for name, value in axes.items():
-        value = np.atleast_1d(np.asarray(value, dtype=dtype))
-        if value.ndim != 1:
-            raise ValueError(f"axis {name} must be 1-D, got shape {value.shape}")
-        if np.unique(value).size != value.size:
-            raise ValueError(f"axis {name} has repeated values: {value.tolist()}")
-        values[name] = np.sort(value)
+    values = _sorted_axes(axes, dtype)
     swept = {n: v for n, v in values.items() if v.size > 1}
     dims = list(swept) or ["impact"]
     shape = tuple(v.size for v in swept.values()) or (1,)
@@ -378,20 +356,9 @@ def sweep_to_zarr(
         key=fingerprint(list(leaves.values()), ("sweep_to_zarr", dims, block, dtype.str, meta)),
         overwrite=overwrite,
     )
-
-    def block_leaves(c: int) -> list[np.ndarray]:
-        sl = grid_store.slices[c]
-        extent = grid_store.extent(c)
-        out = []
-        for name in INPUTS:
-            x = leaves[name]
-            x = x[tuple(s if k > 1 else slice(None) for s, k in zip(sl, x.shape, strict=True))]
-            out.append(np.broadcast_to(x, extent).reshape(-1))
-        return out
-
     run_blocks(
         functools.partial(_kernel, static),
-        block_leaves,
+        functools.partial(_block_leaves, grid_store, leaves),
         [int(np.prod(grid_store.extent(c))) for c in range(len(grid_store.slices))],
         devices=devices,
         progress=progress,
@@ -401,6 +368,57 @@ def sweep_to_zarr(
     )
     grid_store.finish()
     return xr.open_zarr(grid_store.path)
+
+
+def _check_zarr_arguments(
+    axes: dict[str, Any], chunk_size: Any, adhesion_scaling: str, options: dict[str, Any]
+) -> None:
+    """Refuse the arguments `sweep_to_zarr` cannot run with, before anything is made."""
+    if "trajectory" in options:
+        raise ValueError("sweep_to_zarr() records no trajectories")
+    if jax.process_count() > 1:
+        raise ValueError(
+            "sweep_to_zarr() runs on one host (sharded over its devices); across hosts use "
+            "sweep(..., checkpoint=DIR)"
+        )
+    if "v0" not in axes:
+        raise ValueError("axes must include 'v0' (m/s), e.g. axes={'v0': [0.1, 1.0]}")
+    if not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    if adhesion_scaling == "proportional" and np.size(axes.get("adhesion_force", 0.0)) > 1:
+        raise ValueError(
+            "adhesion_scaling='proportional' rescales every adhesion_force by R_eff/0.3 um, so "
+            "a swept adhesion_force would not be the force used: sweep it with 'fixed'"
+        )
+
+
+def _sorted_axes(axes: dict[str, Any], dtype) -> dict[str, np.ndarray]:
+    """Each axis of `sweep_to_zarr` as a sorted 1-D array of `dtype` (refused if not 1-D or
+    if a value repeats)."""
+    values = {}
+    for name, value in axes.items():
+        value = np.atleast_1d(np.asarray(value, dtype=dtype))
+        if value.ndim != 1:
+            raise ValueError(f"axis {name} must be 1-D, got shape {value.shape}")
+        if np.unique(value).size != value.size:
+            raise ValueError(f"axis {name} has repeated values: {value.tolist()}")
+        values[name] = np.sort(value)
+    return values
+
+
+def _block_leaves(grid_store: Any, leaves: dict[str, np.ndarray], c: int) -> list[np.ndarray]:
+    """The flat inputs of block `c` of the store: each input's open mesh cut to the block's
+    slices along its own dimensions and broadcast to the block's extent."""
+    from ..io import INPUTS
+
+    sl = grid_store.slices[c]
+    extent = grid_store.extent(c)
+    out = []
+    for name in INPUTS:
+        x = leaves[name]
+        x = x[tuple(s if k > 1 else slice(None) for s, k in zip(sl, x.shape, strict=True))]
+        out.append(np.broadcast_to(x, extent).reshape(-1))
+    return out
 
 
 def _settings(params, model, steps_per_contact, adhesion_scaling, options):

@@ -25,7 +25,8 @@ from .._runtime.threads import flat_inputs
 from .._runtime.traces import persistent_jit
 from ..contact import ContactModel
 from ..io import run_chunks
-from ._impact import STUCK, UNDECIDED, impact, impact_options, options_meta, traced_steps
+from ._impact import impact, impact_options, options_meta, traced_steps
+from ._outcome import STUCK, UNDECIDED
 
 Array = jax.Array
 
