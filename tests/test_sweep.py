@@ -24,7 +24,8 @@ from scipy.integrate import solve_ivp
 
 import jaxdem
 from jaxdem.cli import _main as _cli
-from jaxdem.cli._sweep import add_sweep, add_vcs
+from jaxdem.cli._sweep import add_sweep
+from jaxdem.cli._vcs import add_vcs
 from jaxdem.io._grids import grid, parse_range
 from jaxdem._params import R_REF, scale_adhesion
 from jaxdem.studies._sweep import sweep

@@ -32,7 +32,8 @@ from ._common import (
 from ._compare import add_compare
 from ._fit import add_fit
 from ._reproduce import add_reproduce
-from ._sweep import add_sweep, add_vcs
+from ._sweep import add_sweep
+from ._vcs import add_vcs
 
 # ----------------------------------------------------------------------------------------------
 # jaxdem impact

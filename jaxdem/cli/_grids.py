@@ -1,0 +1,92 @@
+"""What `jaxdem sweep` and `jaxdem vcs` share: the range flags of a grid and the flags of a
+chunked run, the grid's axes from them, the output formats, and the checkpoint folder a run
+keeps its finished chunks in (an edge module: it imports the core lazily).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from .._params import UNITS
+from ._common import UserError, add_overwrite_argument, range_spec
+
+_RANGE_HELP = (
+    "A:B:N (N log-spaced values), A:B:N:lin (linear), or a list x1,x2,...; "
+    "write --flag=SPEC when SPEC starts with '-'"
+)
+
+
+def _add_range_arguments(parser: argparse.ArgumentParser, names: tuple[str, ...]) -> None:
+    for name in names:
+        unit = UNITS.get(name, "m/s")
+        parser.add_argument(
+            f"--{name.replace('_', '-')}-range",
+            type=range_spec(unit),
+            default=None,
+            metavar="SPEC",
+            help=f"grid of {name} ({unit}): {_RANGE_HELP}",
+        )
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--adhesion-scaling",
+        choices=["fixed", "proportional"],
+        default="fixed",
+        help="F_h0 the same for every radius (fixed, the paper's) or F_h0 * R_eff / 0.3 um",
+    )
+    parser.add_argument(
+        "--chunk-size", type=int, default=None, metavar="N", help="impacts per compiled call"
+    )
+    parser.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it goes to stderr)"
+    )
+    add_overwrite_argument(parser)
+
+
+def _axes(args: argparse.Namespace, names: tuple[str, ...]) -> dict[str, Any]:
+    """The grid axes: a range flag wins over the scalar flag (giving both is an error)."""
+    axes = {}
+    for name in names:
+        values = getattr(args, f"{name}_range")
+        if values is None:
+            continue
+        if getattr(args, name, None) is not None:
+            flag = name.replace("_", "-")
+            raise UserError(f"give --{flag} or --{flag}-range, not both")
+        axes[name] = values
+    return axes
+
+
+def checkpoint_folder(out: str) -> str:
+    """Where a run writing `out` keeps its finished chunks until it is done: `out.partial/`."""
+    return out + ".partial"
+
+
+def _remove_checkpoint(command: str, folder: str) -> None:
+    """Remove the run's checkpoint folder (only the files jaxdem wrote; a note if others are
+    left there)."""
+    from ..io import remove_checkpoint
+
+    left = remove_checkpoint(folder)
+    if left:
+        sys.stderr.write(
+            f"jaxdem {command}: note: {folder!r} kept: it holds files jaxdem did not write "
+            f"({', '.join(left[:5])})\n"
+        )
+
+
+def _extension_is(path: str, suffixes) -> bool:
+    """Whether `path` ends in one of `suffixes` (case and a trailing slash ignored)."""
+    return path.lower().rstrip("/").endswith(suffixes)
+
+
+#: The file formats of `jaxdem sweep --out` and `jaxdem vcs --out`.
+SWEEP_FORMATS = (".csv", ".npz", ".json", ".nc", ".zarr")
+
+
+def _check_chunk(args: argparse.Namespace) -> None:
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise UserError(f"--chunk-size must be >= 1, got {args.chunk_size}")
