@@ -340,14 +340,17 @@ def contact_model(args: argparse.Namespace):
         raise UserError(f"{err} ({' '.join(flags)} given)" if flags else str(err)) from None
 
 
-def model_options(args: argparse.Namespace, default_steps: int | None = None) -> dict[str, Any]:
-    """The keyword arguments of `impact` that the model flags set: the model's name, its
+def model_options(
+    args: argparse.Namespace, default_steps: int | None = None, model: Any = None
+) -> dict[str, Any]:
+    """The settings the model flags set, as a command reports them: the model's name, its
     options with their values (e.g. Tomas' `yield_law`, `damping_overlap`) and the steps
     (`--steps-per-contact`, else `default_steps`: the default of the library function the
-    command calls, `jaxdem.DEFAULT_STEPS_PER_CONTACT` unless given)."""
+    command calls, `jaxdem.DEFAULT_STEPS_PER_CONTACT` unless given). `model`: the
+    `ContactModel` the command built from the flags (`contact_model`), else built here."""
     from ..studies import DEFAULT_STEPS_PER_CONTACT
 
-    model = contact_model(args)
+    model = contact_model(args) if model is None else model
     default = DEFAULT_STEPS_PER_CONTACT if default_steps is None else default_steps
     steps = args.steps_per_contact if args.steps_per_contact is not None else default
     return dict(model=model.name, **model.options(), steps_per_contact=steps)

@@ -154,12 +154,12 @@ def _run_fit(args: argparse.Namespace) -> int:
             "points than parameters"
         )
     check_plot(args.plot, args.overwrite)
-    options = model_options(args, CALIBRATION_STEPS)
+    options = model_options(args, CALIBRATION_STEPS, model=model)
     order = np.argsort(v0)
     v = np.asarray(v0)[order]
     data = np.asarray(e)[order]
     sig = None if sigma is None else np.asarray(sigma)[order]
-    check_determined(args.data, names, params, v, options)
+    check_determined(args.data, names, params, v, options, model)
     steps = options["steps_per_contact"]
     with _elapsed(
         f"jaxdem fit: {len(v)} points", len(v) >= PROGRESS_POINTS and not args.no_progress
@@ -262,13 +262,13 @@ CHECK_STEP = 0.1
 PROGRESS_POINTS = 1000
 
 
-def check_determined(data: str, names, params, v0, options: dict) -> None:
+def check_determined(data: str, names, params, v0, options: dict, model) -> None:
     """Refuse (`UserError`) a fit the data cannot determine, before it runs: every impact of
     the data's velocities sticks with the starting values (the restitution, and its
     derivative, is then zero everywhere: no step of the fit can move), or the restitution at
     them does not change when one fitted parameter changes by `CHECK_STEP` (10 %). One batched
     solve of at most `CHECK_POINTS` velocities at the starting values and at each changed
-    one (`jaxdem.impact`, the fit's law and steps)."""
+    one (`jaxdem.impact`, the fit's law `model` and steps)."""
     import numpy as np
 
     from .._params import PARAM_NAMES, Params
@@ -280,7 +280,9 @@ def check_determined(data: str, names, params, v0, options: dict) -> None:
     columns = {n: np.full((len(names) + 1, 1), float(getattr(params, n))) for n in PARAM_NAMES}
     for i, name in enumerate(names):
         columns[name][i + 1] *= 1 + CHECK_STEP
-    out = impact(Params(**columns), v[None, :], **options)
+    out = impact(
+        Params(**columns), v[None, :], model, steps_per_contact=options["steps_per_contact"]
+    )
     status = np.asarray(out.status)
     e = np.nan_to_num(np.asarray(out.restitution, dtype=float))
     start = status[0]

@@ -73,15 +73,20 @@ def _add_impact(sub) -> None:
 def _run_impact(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .._params import check_velocity
     from ..studies import OUTCOME_FIELDS, STATUS_NAMES, impact, invalid_reasons
 
     params = params_from_args(args)
-    check_velocity(args.v0)
-    options = model_options(args)
+    # The contact model built once, from the flags: `impact` takes it as it is (and checks
+    # v0, the one check of it), the note on Tabor's parameter reads it.
+    model = contact_model(args)
+    options = model_options(args, model=model)
     check_plot(args.plot, args.overwrite)
     options["solver"] = args.solver
-    out = impact(params, args.v0, trajectory=args.plot is not None, **options)
+    steps = options["steps_per_contact"]
+    trajectory = args.plot is not None
+    out = impact(
+        params, args.v0, model, steps_per_contact=steps, trajectory=trajectory, solver=args.solver
+    )
     status = STATUS_NAMES[int(np.asarray(out.status))]
     result = {"status": status}
     for name in OUTCOME_FIELDS:
@@ -90,7 +95,7 @@ def _run_impact(args: argparse.Namespace) -> int:
     result["invalid"] = list(invalid_reasons(out.invalid))
     result["energy_final"] = json_number(out.energy_final)
     result["n_steps"] = int(out.n_steps)
-    _print_impact(args, out, result, status, options, params)
+    _print_impact(args, out, result, status, options, params, model)
     if args.plot is not None:  # after the result is printed: a failed write does not lose it
         from ..plot import plot_impact
         from ._common import save_plot
@@ -100,7 +105,7 @@ def _run_impact(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_impact(args, out, result: dict, status: str, options: dict, params) -> None:
+def _print_impact(args, out, result: dict, status: str, options: dict, params, model) -> None:
     """The result of `jaxdem impact` on stdout (JSON with `--json`), its warnings on stderr."""
     import numpy as np
 
@@ -109,7 +114,7 @@ def _print_impact(args, out, result: dict, status: str, options: dict, params) -
     if not result["valid"]:
         ratio = float(np.asarray(out.max_overlap)) / float(params.r_eff)
         warn_invalid(args.command, 1, 1, ratio, tuple(result["invalid"]))
-    note = tabor_note(contact_model(args), params)
+    note = tabor_note(model, params)
     if note:
         sys.stderr.write(f"jaxdem impact: note: {note}\n")
     if args.json:
@@ -182,17 +187,15 @@ def _add_calibrate(sub) -> None:
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
-    from .._params import check_velocity
     from ..studies import CALIBRATION_STEPS, calibrate_damping
 
     if args.alpha_d is not None:  # the flag every command shares; here it is the unknown
         raise UserError("--alpha-d is what calibrate finds; give its starting value as --alpha-d0")
     params = params_from_args(args)
-    check_velocity(args.v0)
     if not 0 < args.target_restitution < 1:
         raise UserError(f"--target-restitution must be in (0, 1), got {args.target_restitution:g}")
-    options = model_options(args, CALIBRATION_STEPS)
-    model = contact_model(args)
+    model = contact_model(args)  # built once (`calibrate_damping` checks v0, once)
+    options = model_options(args, CALIBRATION_STEPS, model=model)
     fit = calibrate_damping(
         args.target_restitution,
         params,

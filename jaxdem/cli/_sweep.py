@@ -14,6 +14,7 @@ from ._common import (
     UserError,
     add_model_arguments,
     claim_outputs,
+    contact_model,
     json_number,
     model_options,
     params_from_args,
@@ -183,12 +184,14 @@ def _sweep_and_write(args: argparse.Namespace, axes: dict[str, Any], stream: lis
     from ..studies import sweep, sweep_to_zarr
 
     base = params_from_args(args)
-    options = model_options(args)
+    model = contact_model(args)  # built once: the sweep takes it as it is
+    options = model_options(args, model=model)
     common = dict(
         adhesion_scaling=args.adhesion_scaling,
         chunk_size=args.chunk_size or 4096,
         progress=not args.no_progress,
-        **options,
+        model=model,
+        steps_per_contact=options["steps_per_contact"],
     )
     if stream:
         with writing("--out", stream[0]):

@@ -15,6 +15,7 @@ from ._common import (
     UserError,
     add_model_arguments,
     claim_outputs,
+    contact_model,
     json_number,
     model_options,
     params_dict,
@@ -126,16 +127,18 @@ def _vcs_and_write(args: argparse.Namespace, axes: dict[str, Any]) -> int:
     cols = grid(**axes) if axes else {}
     base = params_from_args(args)
     params = base._replace(**cols)
-    options = model_options(args, VCS_STEPS_PER_CONTACT)
+    model = contact_model(args)  # built once: the search takes it as it is
+    options = model_options(args, VCS_STEPS_PER_CONTACT, model=model)
     res = critical_sticking_velocity(
         params,
+        model,
         rtol=args.rtol,
         adhesion_scaling=args.adhesion_scaling,
         n_scan=args.n_scan,
         chunk_size=args.chunk_size,
         progress=not args.no_progress,
         checkpoint=checkpoint,
-        **options,
+        steps_per_contact=options["steps_per_contact"],
     )
 
     def column(x) -> list:
