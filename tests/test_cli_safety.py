@@ -41,7 +41,9 @@ def _snapshot(root) -> dict[str, bytes]:
 
 @pytest.fixture
 def no_work(monkeypatch):
-    """Every function that would compute fails the test if a refused command reaches it."""
+    """Every function that would compute fails the test if a refused command reaches it: in
+    `jaxdem.studies`, where the command line takes them from, and in their own modules."""
+    import jaxdem.studies
     import jaxdem.studies._curve_fit
     import jaxdem.studies._impact
     import jaxdem.studies._sweep
@@ -58,6 +60,13 @@ def no_work(monkeypatch):
         (jaxdem.studies._curve_fit, "fit_restitution_curve"),
     ]:
         monkeypatch.setattr(module, name, forbidden)
+        monkeypatch.setattr(jaxdem.studies, name, forbidden)
+
+
+def test_the_no_work_guard_catches_work(no_work):
+    """The guard itself: a valid command that computes is caught by it."""
+    with pytest.raises(AssertionError, match="did work"):
+        main(["impact", "--model", "elastic", "--v0", "1", "--json"])
 
 
 def _refused(capsys, argv, *named):

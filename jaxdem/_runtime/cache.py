@@ -100,7 +100,7 @@ def write_atomic(path: str | os.PathLike, data: bytes | bytearray) -> None:
     """Write `data` to `path` through a temporary file of its own in the same folder, synced,
     then renamed over `path`: a reader never sees half a file (a killed process leaves the old
     file or none), and two writers never share a temporary name. Used for checkpoints
-    (`jaxdem._chunks`) and traced programs (`jaxdem._runtime.traces`)."""
+    (`jaxdem._runtime.threads`) and traced programs (`jaxdem._runtime.traces`)."""
     path = pathlib.Path(path)
     handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:

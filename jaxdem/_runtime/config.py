@@ -151,5 +151,5 @@ APPLIED = Applied()
 
 def threads() -> int | None:
     """The most host threads a large batch may be split over: `configure(threads=...)`, else
-    `JAXDEM_THREADS`, else None (one per core, `jaxdem._chunks.cpu_cores`)."""
+    `JAXDEM_THREADS`, else None (one per core, `jaxdem._runtime.threads.cpu_cores`)."""
     return APPLIED.threads if APPLIED.threads is not None else threads_variable()

@@ -149,7 +149,7 @@ def check_output(path: str, flag: str, overwrite: bool, folder: bool = False) ->
 def lock_outputs(command: str, paths, stack) -> None:
     """Hold a lock on every output in `paths` for the rest of the run (`stack`, a
     `contextlib.ExitStack`): a second run writing one of them is refused at once, naming the
-    first (`jaxdem._chunks.OutputLock`); a lock left by a run that died is taken over, with a
+    first (`jaxdem.io._files.OutputLock`); a lock left by a run that died is taken over, with a
     note on stderr."""
     from ..io import OutputError, OutputLock
 
@@ -179,7 +179,7 @@ def claim_outputs(command: str, outputs, overwrite: bool, stack, folder: bool = 
 
 def save_plot(fig, path: str, overwrite: bool = False) -> None:
     """Save the matplotlib figure `fig` to the `--plot` file `path`: written beside it and
-    renamed over it (`jaxdem._chunks.atomic_output`), so a failed write leaves no half file
+    renamed over it (`jaxdem._runtime.threads.atomic_output`), so a failed write leaves no half file
     and an existing one whole; an `OSError` is one line naming it (`writing`)."""
     from ..io import atomic_output
     from ..plot import save_figure
@@ -207,7 +207,7 @@ class writing:
 
 def quantity(unit: str):
     """An argparse type: a number (SI) or a quantity with a unit, e.g. `"2 m/min"`, converted
-    to `unit` by pint (`jaxdem._units`); a wrong dimension is refused naming both units."""
+    to `unit` by pint (`jaxdem.io._units`); a wrong dimension is refused naming both units."""
 
     def parse(text: str) -> float:
         from ..io import to_si

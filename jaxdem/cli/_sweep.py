@@ -37,7 +37,7 @@ from ._grids import (
 
 def _check_size(args: argparse.Namespace, axes: dict[str, Any], outputs: list[str]) -> None:
     """Refuse at once a grid whose results would not fit in memory or on disk, with the
-    estimate (`jaxdem._sweep.sweep_size`), before any of it is made."""
+    estimate (`jaxdem.studies._sweep.sweep_size`), before any of it is made."""
     import math
 
     from ..studies import check_size, sweep_size

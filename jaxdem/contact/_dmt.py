@@ -20,7 +20,7 @@ the damping rate in contact is $\alpha_d\,g$ with $g = \delta^{1/4}$.
 **Stuck**: the law is conservative and damping only removes energy, so the particle can leave
 only if its mechanical energy $E = \tfrac12m\dot\delta^2 + U(\delta)$ ($U = 0$ at the exit) is
 positive, and with strong damping ($\alpha_d \ge \sqrt5$) only if it also moves faster than
-$s = cH$ (`damping_path`; the argument of `jaxdem._jkr`, with $f/(gH) = \tfrac54(1 -
+$s = cH$ (`damping_path`; the argument of `jaxdem.contact._jkr`, with $f/(gH) = \tfrac54(1 -
 f_a\delta^{-3/2}) < \tfrac54$); undamped, $e = 1$ exactly.
 **Steps**: in contact the Hertz contact time or 3.2 relaxation times of the damping at the
 largest overlap the phase can reach, whichever is shorter; in the tail its crossing time.
@@ -74,8 +74,8 @@ def damping_path(x: Array) -> Array:
     r"""$H(\delta) = \int_0^\delta g\,d\delta' = \tfrac45\delta^{5/4}$ ($g = \delta^{1/4}$; 0 out of
     contact): the damping impulse per unit $\alpha_d$ and speed between the contact break and
     $\delta$ (internal units). A particle at $\delta$ moving slower than $s = cH$
-    (`jaxdem._jkr.overdamped_factor` with $M = \sup f/(gH) = \tfrac54$, since
-    $f/(gH) = \tfrac54(1 - f_a\delta^{-3/2})$) can never leave (`jaxdem._jkr`, "Stuck")."""
+    (`jaxdem.contact._jkr.overdamped_factor` with $M = \sup f/(gH) = \tfrac54$, since
+    $f/(gH) = \tfrac54(1 - f_a\delta^{-3/2})$) can never leave (`jaxdem.contact._jkr`, "Stuck")."""
     return 0.8 * _power(x, 1.25)
 
 

@@ -5,7 +5,7 @@ The integrators (`jaxdem.integrate.gear_solve`, the diffrax reference), one impa
 (`jaxdem.impact`), sweeps, the critical sticking velocity, calibration and the command line
 (`--model NAME`) use a model only through the methods below, so a new law is one new module — a
 `ContactModel` subclass and its force functions — plus its tests, registered under a name with
-`register_model`. Tomas' law (`"elastic"`, `"elastic-plastic"`, `jaxdem._tomas.TomasModel`) is
+`register_model`. Tomas' law (`"elastic"`, `"elastic-plastic"`, `jaxdem.contact._tomas.TomasModel`) is
 the first implementation.
 
 A model describes a *hybrid system* in internal (dimensionless) units:

@@ -6,7 +6,7 @@ elastic-plastic spheres", Powder Technology 99, 154–162 (equation numbers thei
 contact pressure $p_y$ (`Params.yield_strength`), work of adhesion $w$ (their $\Gamma$,
 `Params.surface_energy`), $P_c = \tfrac32\pi wR$.
 
-- **Loading**, elastic: JKR (`jaxdem._jkr`) for $w > 0$, Hertz for $w = 0$, until the central
+- **Loading**, elastic: JKR (`jaxdem.contact._jkr`) for $w > 0$, Hertz for $w = 0$, until the central
   contact pressure reaches $p_y$ at the contact radius $a_y$:
   $p_y = 2E^*a_y/(\pi R) - (2wE^*/(\pi a_y))^{1/2}$ (eq. 65; $a_y = \pi Rp_y/(2E^*)$, eq. 9,
   without adhesion), at $(\delta_y, F_y)$ on the elastic curve.
@@ -283,7 +283,7 @@ class ThorntonNingModel(ContactModel):
         by at most $\dot\delta\,\Delta t$, and $g < 0$ while $\Delta t(\dot\delta + v_n) < 2\ell$.
         Moving inwards before the break happens only to a particle stuck already (the force is
         attractive there: its energy is below the break's). A reference step is at most
-        $1/16$ of the contact time (`jaxdem._system.reference_options`); in JKR units of the
+        $1/16$ of the contact time (`jaxdem.integrate._system.reference_options`); in JKR units of the
         curve $\ell = 1.04$, $v_n = 0.44$ and the returning speed is at most $\tfrac59P_c\,
         \Delta t$, so $\Delta t(\dot\delta + v_n) \ll 2\ell$ for the steps of any impact.
         """

@@ -67,7 +67,7 @@ def _safe(x, ok):
 def elastic_curve(x_rel: Array, rho: Array, c: TNCoefficients):
     r"""The elastic curve of radius $\rho R$ at overlap `x_rel` from its contact point:
     `(F, a, U)` — force, contact radius and potential ($U = 0$ at `x_rel` = 0). JKR for
-    $w > 0$ (`jaxdem._jkr`, in the curve's own JKR units: length $D\rho^{1/3}$, radius
+    $w > 0$ (`jaxdem.contact._jkr`, in the curve's own JKR units: length $D\rho^{1/3}$, radius
     $A\rho^{2/3}$, force $4\pi w R\rho$), Hertz for $w = 0$."""
     cube_root = jnp.cbrt(rho)  # (cheaper than pow, and this runs at every step)
     d = _safe(c.d_ratio, c.adhesive) * cube_root

@@ -1,7 +1,7 @@
 r"""Tomas' law as a contact model: the paper's elastic and elastic-plastic models.
 
-`TomasModel` is the first implementation of the contact-model interface (`jaxdem._model`): it
-describes one impact under the force law of `jaxdem._contact` (eqs. 2–13) as a hybrid system.
+`TomasModel` is the first implementation of the contact-model interface (`jaxdem.contact._model`): it
+describes one impact under the force law of `jaxdem.contact._tomas_law` (eqs. 2–13) as a hybrid system.
 Registered as `"elastic"` (Hertz, no yield; Fig. 5's straight lines) and `"elastic-plastic"`
 (Tomas' model with yield and history-dependent adhesion).
 
@@ -229,7 +229,7 @@ class TomasModel(ContactModel):
           $E = \tfrac12 m^{eff}v_0^2$ is a tiny difference of large terms that round-off would
           push below zero.
 
-        The impact's `status` tests its sign; the diffrax reference (`jaxdem._reference`)
+        The impact's `status` tests its sign; the diffrax reference (`jaxdem.integrate._reference`)
         locates its zero crossing as an event, Gear on the last step (`stop_guard`).
         """
         h = s + memory.h_a

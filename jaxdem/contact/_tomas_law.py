@@ -12,7 +12,7 @@ Every branch is finite for every input, and so is its gradient: powers are taken
 `where`/`lax.cond` is evaluated and a NaN in an unused one would still poison gradients.
 
 Decisions taken where the paper is ambiguous (docs/model.md §2), each a named option of
-`jaxdem.TomasModel` (the contact model of this law, `jaxdem._tomas`) that the equations
+`jaxdem.TomasModel` (the contact model of this law, `jaxdem.contact._tomas`) that the equations
 read from `TomasOptions`:
 
 - `yield_law="continuous"` (default): $F_{spring} = K h_Y^{3/2} + k_{pl}(h - h_Y)$ beyond yield.

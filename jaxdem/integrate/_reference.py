@@ -56,7 +56,7 @@ higher count of **1600 steps per contact time** (measured 8.0e-8, 2.8e-8, 1.1e-9
 conditioning of $e$ allows (see the script). The stuck criterion is
 `ImpactSystem.escape_energy`, the function `ImpactSystem.status` tests.
 
-The result is a `jaxdem.integrate.GearSolution`, so `jaxdem._impact` builds the same `Outcome`
+The result is a `jaxdem.integrate.GearSolution`, so `jaxdem.studies._impact` builds the same `Outcome`
 (`n_steps` is the number of accepted Runge–Kutta steps). With `record=True` the trajectory
 holds every accepted step and every event (post-jump state), padded like Gear's (entries past
 `n_steps` repeat the last state).

@@ -249,7 +249,7 @@ class ZarrGrid:
     status: not computed) or False.
 
     Resuming: next to the store, `PATH.partial/` holds a manifest (the fingerprint `key` of
-    the run, as `jaxdem._chunks.Checkpoint`) and a marker file per finished block, written
+    the run, as `jaxdem._runtime.threads.Checkpoint`) and a marker file per finished block, written
     after the block's data, atomically; the store being written carries the same key as its
     attribute `RUN_KEY`. The same run, started again, opens the store and computes only the
     blocks without a marker — only if the store carries its key (a store replaced meanwhile
@@ -257,7 +257,7 @@ class ZarrGrid:
     `claim_folder`): an existing store is replaced only with `overwrite` and only if jaxdem
     wrote it; a folder jaxdem did not write is never written into. `finish()` drops the key,
     consolidates the metadata and removes the checkpoint folder. `PATH` is normalised
-    (`sweep.zarr/` is `sweep.zarr`). Used by `jaxdem._chunks.run_blocks` as its `store`.
+    (`sweep.zarr/` is `sweep.zarr`). Used by `jaxdem._runtime.threads.run_blocks` as its `store`.
     """
 
     def __init__(
@@ -377,10 +377,10 @@ def _zarr_entry(store: Any, name: str) -> bool:
 
 def prepare_store(path: str, *, overwrite: bool = False, resuming: bool = False) -> None:
     """Make `path` ready for a Zarr store jaxdem writes: a new folder of jaxdem's own (with its
-    `jaxdem._chunks.OWNER_MARKER`, `claim_folder`), or an empty one. A store jaxdem wrote is
+    `jaxdem._runtime.threads.OWNER_MARKER`, `claim_folder`), or an empty one. A store jaxdem wrote is
     emptied of zarr's entries only with `overwrite` (or `resuming`: this run's own store, left
     by an interruption), and only if nothing else is in it; a file, or a folder jaxdem did not
-    write, is refused (`jaxdem._chunks.OutputError`), never touched."""
+    write, is refused (`jaxdem._runtime.threads.OutputError`), never touched."""
     from ._files import OWNER_MARKER, OutputError, claim_folder, remove_owned
 
     if claim_folder(path, "Zarr store"):
@@ -422,7 +422,7 @@ def write_zarr(ds: Any, path: str, overwrite: bool = False) -> None:
 @contextlib.contextmanager
 def _quiet_marker():
     """A context without zarr's warning that the marker of jaxdem's store
-    (`jaxdem._chunks.OWNER_MARKER`) "is not recognized as a component of a Zarr hierarchy"
+    (`jaxdem._runtime.threads.OWNER_MARKER`) "is not recognized as a component of a Zarr hierarchy"
     (zarr lists a store's entries to append to it)."""
     import warnings
 

@@ -70,7 +70,7 @@ def parse_axis(text: str, number: Any = float) -> Axis | np.ndarray:
 
 def parse_range(text: str, number: Any = float) -> np.ndarray:
     """A 1-D grid from a command-line spec (SI values; `number` reads each value, e.g. a
-    quantity with a unit, `jaxdem._units.to_si`).
+    quantity with a unit, `jaxdem.io._units.to_si`).
 
     - `"A:B:N"`: N values from A to B inclusive, **log-spaced** (A and B non-zero, same sign);
     - `"A:B:N:lin"`: N values, linearly spaced;

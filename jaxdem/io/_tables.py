@@ -33,7 +33,7 @@ class SweepTable(NamedTuple):
     def to_xarray(self):
         """The table as a labelled `xarray.Dataset`: the swept inputs as dimensions with
         coordinates, one variable per outcome, units and settings as attributes
-        (`jaxdem._datasets.to_dataset`; needs the `[io]` extra)."""
+        (`jaxdem.io._datasets.to_dataset`; needs the `[io]` extra)."""
         from ._datasets import to_dataset
 
         return to_dataset(self)
@@ -43,7 +43,7 @@ class SweepTable(NamedTuple):
         (NetCDF) or `.zarr` (a Zarr store, at once; `jaxdem.sweep_to_zarr` writes one chunk by
         chunk) — the last two a labelled dataset, `to_xarray`. An existing file is replaced
         only with `overwrite` (a Zarr store only if jaxdem wrote it,
-        `jaxdem._datasets.prepare_store`); a file is written beside it and renamed over it,
+        `jaxdem.io._datasets.prepare_store`); a file is written beside it and renamed over it,
         so a failed write leaves the old file whole."""
         lower = path.lower().rstrip("/")
         if lower.endswith(".zarr"):

@@ -2,7 +2,7 @@ r"""The paper's experiments: its values, the run sizes, every single impact of a
 paths continued past sticking, and the Fig. 5 data (an edge module).
 
 Jasevičius, Kačianauskas & Tomas (2009), section "Numerical investigation of normal contact".
-`jaxdem._report` writes the figures and the prose from these, `jaxdem._reproduce` runs it all.
+`jaxdem.paper._report` writes the figures and the prose from these, `jaxdem.paper._reproduce` runs it all.
 
 **Ringing after sticking.** `jaxdem.impact` stops as soon as an impact is *definitively* stuck
 (docs/model.md §3). The paper's Figs. 3 and 4 show the oscillations that follow. `ringing`

@@ -16,8 +16,8 @@ Jasevičius, Kačianauskas & Tomas (2009), section "Numerical investigation of n
 and returns the numbers. It imports matplotlib and tqdm lazily; the core never imports this
 module. Run it in float64 (`jax.config.update("jax_enable_x64", True)`, as the CLI does).
 
-The experiments live in `jaxdem._paper` (the paper's values, every single impact of the report,
-the paths continued past sticking, the Fig. 5 data), the figures and prose in `jaxdem._report`
+The experiments live in `jaxdem.paper._experiments` (the paper's values, every single impact of the report,
+the paths continued past sticking, the Fig. 5 data), the figures and prose in `jaxdem.paper._report`
 and `_report_impacts` (Figs. 2–4); this module runs them in order and writes `REPORT.md`.
 """
 

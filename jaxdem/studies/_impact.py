@@ -2,7 +2,7 @@ r"""One normal impact, end to end: parameters → contact model → integrator �
 
 The particle starts at the edge of the attraction range, $h = a_{F0}$ for Tomas' law, approaching
 with $\dot h = v_0 > 0$, and the relative motion $m^{eff}\ddot h = -F(h, \dot h, \text{history})$
-is integrated (`jaxdem._system`, by Gear or the diffrax reference) until it is
+is integrated (`jaxdem.integrate._system`, by Gear or the diffrax reference) until it is
 
 - **detached**: it leaves the range moving apart; the restitution $e = -\dot h_{out}/v_0$ is
   measured there (force-free); or
@@ -136,7 +136,7 @@ def _impact_batched(config: ImpactConfig, params: Params, v0: Array, steps: Arra
         return _reshaped(shape, _impact_one(config, *_scalars(params, v0), steps))
     traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
     # A large concrete batch on the CPU in interleaved parts, one compiled call each, run at
-    # once from host threads (`jaxdem._chunks.run_parts`: XLA:CPU runs one call on one core);
+    # once from host threads (`jaxdem._runtime.threads.run_parts`: XLA:CPU runs one call on one core);
     # otherwise one part, one call.
     parts = 1 if traced else threads_for(n)
     share = -(-n // parts)
@@ -217,18 +217,18 @@ def impact(
     - `locate_events`: land Gear steps on phase boundaries and restart (default) or not.
     - `max_steps`: bound on Gear steps (default `60 * steps_per_contact + 4000`).
     - `solver`: `"gear"` (default) or `"diffrax"`, the independent adaptive reference that
-      integrates the same law phase by phase (`jaxdem._reference`).
+      integrates the same law phase by phase (`jaxdem.integrate._reference`).
 
     - `autodiff`: `"sensitivities"`, the only rule: every JAX transformation works —
       `jax.jvp`, `jax.jacfwd`, `jax.grad`, `jax.jacrev`, `vmap` of any of them,
       `jax.hessian`, `grad` of `grad` — and a derivative costs one solve carrying one forward
-      sensitivity per perturbed input (`jaxdem._lanes`): the Gear loop and its event landing
+      sensitivity per perturbed input (`jaxdem.integrate._lanes`): the Gear loop and its event landing
       differentiated along the inputs that carry a tangent (α_d alone: one), however the
       derivative is asked for. The former `"reverse"` and `"forward"` (each did one mode) are
       accepted with a `DeprecationWarning` and mean the same.
 
     Works under `jax.jit` and `jax.vmap`, nested too: the lanes of every mapped axis run as one
-    batch of the screened Gear loop (`jaxdem._lanes`). Concrete inputs are validated (`ValueError` naming
+    batch of the screened Gear loop (`jaxdem.integrate._lanes`). Concrete inputs are validated (`ValueError` naming
     the parameter).
     """
     check_params(params)

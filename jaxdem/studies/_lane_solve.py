@@ -49,7 +49,7 @@ class ImpactConfig:
     max_steps: int = 0  # 0: default_max_steps(steps), traced
     locate_events: bool = True
     trajectory: bool = False
-    solver: str = "gear"  # or "diffrax": the independent reference (jaxdem._reference)
+    solver: str = "gear"  # or "diffrax": the independent reference (jaxdem.integrate._reference)
 
     @property
     def lanes_in_turn(self) -> bool:
@@ -105,7 +105,7 @@ def _lane_start(config: ImpactConfig, params: Params, v0: Array, steps: Array):
 
 @dataclasses.dataclass(frozen=True)
 class _Integrate:
-    """Every lane's impact integrated, as the lane function of `jaxdem._lanes` (hashable: one
+    """Every lane's impact integrated, as the lane function of `jaxdem.integrate._lanes` (hashable: one
     compiled loop per configuration): the screened batched Gear loop (`gear_solve_batch`, a
     work queue for large batches), or lane after lane (`lax.map`) where lanes run in turn
     (`ImpactConfig.lanes_in_turn`), or Gear's classic scheme under `vmap`. Returns the
@@ -138,7 +138,7 @@ class _Integrate:
 
 
 def _split_solution(sol: GearSolution) -> tuple[tuple, tuple]:
-    """A `GearSolution` as (float leaves, the rest), for `jaxdem._lanes`."""
+    """A `GearSolution` as (float leaves, the rest), for `jaxdem.integrate._lanes`."""
     leaves = jax.tree.leaves(sol)
     floats = tuple(x for x in leaves if jnp.issubdtype(x.dtype, jnp.inexact))
     return floats, tuple(x for x in leaves if not jnp.issubdtype(x.dtype, jnp.inexact))
@@ -157,7 +157,7 @@ def _join_solution(floats: tuple, others: tuple, memory: Any) -> GearSolution:
 
 
 def _integrator(config: ImpactConfig):
-    """The composable integration of `config` (`jaxdem._lanes`): batched under every `vmap`,
+    """The composable integration of `config` (`jaxdem.integrate._lanes`): batched under every `vmap`,
     differentiated by forward sensitivities of the perturbed inputs."""
     return lane_function(_Integrate(config))
 

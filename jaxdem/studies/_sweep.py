@@ -2,8 +2,8 @@ r"""Sweeps: every impact of a parameter grid, as a tidy table.
 
 `sweep` runs `jaxdem.impact` (vectorised with `vmap`) over the flattened broadcast of its
 inputs in fixed-size chunks — one compiled function reused for every chunk, sharded over all
-devices, resumable after an interruption (`jaxdem._chunks.run_chunks`) — and returns a
-`SweepTable` (`jaxdem._tables`) with one row per impact. Grids come from `jaxdem._grids`.
+devices, resumable after an interruption (`jaxdem.io._checkpoints.run_chunks`) — and returns a
+`SweepTable` (`jaxdem.io._tables`) with one row per impact. Grids come from `jaxdem.io._grids`.
 
 **Sizes.** A grid whose results would not fit is refused at once, with the estimate, before
 anything is computed (`sweep_size`, `check_size`): a table in memory needs
@@ -242,7 +242,7 @@ def sweep(
     padded, so one compiled function serves all), each sharded over `devices` (default all);
     `progress=True` shows a tqdm bar when there is more than one chunk. `checkpoint`: a folder
     where every finished chunk is written at once, so that the same call after an interruption
-    resumes from it (`jaxdem._chunks.run_chunks`). `adhesion_scaling`: see `scale_adhesion`.
+    resumes from it (`jaxdem.io._checkpoints.run_chunks`). `adhesion_scaling`: see `scale_adhesion`.
     Other keywords (`yield_law`, `damping_overlap`, `locate_events`, `max_steps`) go to
     `jaxdem.impact`.
     """
@@ -295,9 +295,9 @@ def sweep_to_zarr(
     gives for the same grid. The grid runs in blocks of at most `chunk_size` impacts (whole
     trailing axes, part of the one before), each written to the store as soon as it is done
     and never held with the others, so a sweep larger than memory runs; an interrupted call,
-    repeated, computes only the blocks not yet written (`jaxdem._datasets.ZarrGrid`). An
+    repeated, computes only the blocks not yet written (`jaxdem.io._datasets.ZarrGrid`). An
     existing store is replaced only with `overwrite`, and only if jaxdem wrote it; a folder
-    jaxdem did not write is never touched (`jaxdem._datasets.prepare_store`). A grid whose
+    jaxdem did not write is never touched (`jaxdem.io._datasets.prepare_store`). A grid whose
     axes or store would not fit in memory or on disk is refused at once (`check_size`). Other
     keywords as in `sweep`. Needs the `[io]` extra (zarr, xarray).
     """

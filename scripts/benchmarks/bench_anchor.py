@@ -5,7 +5,7 @@ v0 log-spaced from 0.01 to 1 m/s) one after another on one core, fixed step, no 
 This script builds it with the C compiler it finds (cc, gcc or clang; it says so when there is
 none), runs it at 1000 steps per contact time, and runs jaxdem on the same 4096 impacts at its
 default accuracy (400 steps per contact with event landing), batched, in float64: as
-`jaxdem.impact` runs it (split over the machine's cores, `jaxdem._chunks`), and in one
+`jaxdem.impact` runs it (split over the machine's cores, `jaxdem._runtime.threads`), and in one
 thread, core for core against the anchor. Both
 restitutions are compared with a reference solve (jaxdem at 1600 steps), so the speeds are read
 beside the accuracies they buy.
@@ -57,7 +57,7 @@ def run_jaxdem(n: int) -> tuple[dict[str, float], float]:
 
     jax.config.update("jax_enable_x64", True)
     import jaxdem
-    from jaxdem._chunks import threads_for
+    from jaxdem._runtime.threads import threads_for
 
     jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
 
@@ -65,7 +65,7 @@ def run_jaxdem(n: int) -> tuple[dict[str, float], float]:
     p = jaxdem.limestone(alpha_d=0.2)
     rates = {}
     user = os.environ.get("JAXDEM_THREADS")
-    # jaxdem's default (a batch split over the cores, `jaxdem._chunks`), then one thread: core
+    # jaxdem's default (a batch split over the cores, `jaxdem._runtime.threads`), then one thread: core
     # for core against the anchor's one.
     for label, threads in (("default", str(threads_for(n))), ("one thread", "1")):
         os.environ["JAXDEM_THREADS"] = threads

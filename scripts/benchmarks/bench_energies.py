@@ -24,9 +24,9 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 import jaxdem  # noqa: E402
-from jaxdem.studies._impact import ImpactConfig, _solve_lanes  # noqa: E402
 from jaxdem.contact._model import make_model  # noqa: E402
 from jaxdem.integrate._system import ImpactSystem  # noqa: E402
+from jaxdem.studies._lane_solve import ImpactConfig, _solve_lanes  # noqa: E402
 
 jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
 

@@ -30,11 +30,16 @@ jax.config.update("jax_enable_x64", os.environ.get("BENCH_FLOAT32") != "1")
 import jaxdem
 if hasattr(jaxdem, "configure"):  # (an earlier revision: set at import)
     jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
-from jaxdem.studies import _calibrate
+try:  # the fit's own module (since the studies folder was split), else an earlier revision's
+    from jaxdem.studies import _curve_fit as _calibrate
+    from jaxdem.studies._calibrate import CALIBRATION_STEPS
+except ImportError:
+    from jaxdem import _calibrate
+    CALIBRATION_STEPS = _calibrate.CALIBRATION_STEPS
 
 truth = jaxdem.limestone(alpha_d=0.3, adhesion_force=-2.64e-9, yield_strength=300e6)
 v0 = np.geomspace(0.3, 3.0, 10)
-steps = _calibrate.CALIBRATION_STEPS
+steps = CALIBRATION_STEPS
 e = np.asarray(jaxdem.impact(truth, v0, "elastic-plastic", steps_per_contact=steps).restitution)
 start = jaxdem.limestone(alpha_d=0.2, adhesion_force=-2.0e-9, yield_strength=400e6)
 

@@ -56,7 +56,8 @@ result["one_ms"] = best * 1e3
 result["one_ns_step"] = best / float(out.n_steps) * 1e9
 result["e"] = float(out.restitution)
 # The compiled solve alone (the call's checks, layout and outcome are the rest).
-from jaxdem.studies._impact import ImpactConfig, _impact_lanes, _to_lanes
+from jaxdem.studies._impact import _impact_lanes, _to_lanes
+from jaxdem.studies._lane_solve import ImpactConfig
 from jaxdem.contact._model import make_model
 lanes = _to_lanes(1, p, jnp.asarray(0.5))
 config = ImpactConfig(model=make_model("elastic"))

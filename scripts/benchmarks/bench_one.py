@@ -46,7 +46,8 @@ for name, (v0, model, steps) in cases.items():
     result[name] = best(call)
     result[name + " steps"] = int(call().n_steps)
     try:  # the compiled solve alone (this revision's internals)
-        from jaxdem.studies._impact import ImpactConfig, _impact_lanes, _to_lanes
+        from jaxdem.studies._impact import _impact_lanes, _to_lanes
+        from jaxdem.studies._lane_solve import ImpactConfig
         from jaxdem.contact._model import resolve_model
         lanes = _to_lanes(1, p, jnp.asarray(v0))
         config = ImpactConfig(model=resolve_model(model))

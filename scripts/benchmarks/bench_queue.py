@@ -24,7 +24,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 import jaxdem  # noqa: E402
-import jaxdem.studies._impact as impact_module  # noqa: E402
+import jaxdem.studies._lane_solve as impact_module  # noqa: E402
 from jaxdem.contact._model import make_model  # noqa: E402
 
 jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)

@@ -4,7 +4,7 @@
 
 A compiled solve is specialised to its number of lanes; `jaxdem.impact` runs a batch of n <= 1024
 impacts in the next power of four of lanes up to 64, then the next multiple of 64
-(`jaxdem._chunks.lane_bucket`). In one process, with
+(`jaxdem._runtime.threads.lane_bucket`). In one process, with
 the persistent cache off: 3 impacts (compiles the 4-lane program), then 4 impacts (the same
 size class: no compilation), then 5 (a new class: compiles the 16-lane program), each call timed
 with its tracing and compilation. The difference between the last two is what a new batch size
@@ -21,7 +21,7 @@ import jax.numpy as jnp
 jax.config.update("jax_enable_x64", True)
 
 import jaxdem  # noqa: E402
-from jaxdem._chunks import lane_bucket  # noqa: E402
+from jaxdem._runtime.threads import lane_bucket  # noqa: E402
 
 jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
 

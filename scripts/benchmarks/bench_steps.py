@@ -3,7 +3,7 @@
 The table of issue 12: float64, elastic limestone impacts, 100 steps per contact time, v0
 0.05-5 m/s, R_eff 0.1-1 um (shuffled), for 1, 64, 1024 and 8192 lanes, in one run:
 
-- "vmap": the per-lane solve (`jaxdem.studies._impact._solve`) under `jax.vmap` — which now reaches
+- "vmap": the per-lane solve (`jaxdem.studies._lane_solve._solve`) under `jax.vmap` — which now reaches
   the batched loop too (`jaxdem.integrate._lanes`: its `custom_vmap` merges the mapped axis into the
   lanes), so the two rows measure the same loop; before, every lane did the event locator, the
   jump and the restart at every step;
@@ -40,8 +40,8 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 import jaxdem  # noqa: E402
-from jaxdem.studies._impact import ImpactConfig, _solve, _solve_lanes  # noqa: E402
 from jaxdem.contact._model import make_model  # noqa: E402
+from jaxdem.studies._lane_solve import ImpactConfig, _solve, _solve_lanes  # noqa: E402
 
 jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
 

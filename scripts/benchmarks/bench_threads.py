@@ -1,4 +1,4 @@
-"""A large batch on one core against the same batch split over the cores (`jaxdem._chunks`).
+"""A large batch on one core against the same batch split over the cores (`jaxdem._runtime.threads`).
 
 XLA:CPU runs a compiled Gear solve on one core. `jaxdem.impact` (and the sweeps and v_cs
 searches, through `run_blocks`) split a large concrete batch on the CPU into interleaved
@@ -29,7 +29,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 import jaxdem  # noqa: E402
-from jaxdem._chunks import host_threads, threads_for  # noqa: E402
+from jaxdem._runtime.threads import host_threads, threads_for  # noqa: E402
 
 jaxdem.configure()  # the command line's caches and XLA options (JAXDEM_* variables)
 
