@@ -67,6 +67,8 @@ MAX_PHASES = 32
 MAX_STEPS = 16384
 #: Overlap (in units of $\delta_{max}$) below which a contact entering the free mode has ended.
 END_OVERLAP = 1e-9
+#: The value at which a transition guard that started a mode at zero is armed (`_guards`).
+ARM = 1e-9
 
 
 class _Scaled(NamedTuple):
@@ -146,7 +148,8 @@ def _rhs(y: Array, ctx: Array, p: _Scaled) -> Array:
 def _slip_guard(y: Array, sigma: Array, p: _Scaled) -> Array:
     r"""$\ge 0$ while slipping: the stick law's rate of $|F_t|$ minus the cap's rate, both along
     the slip flow, with the stored force $F_s = -\sigma\mu F_n + \eta_tV_c$ (continuous $F_t$)."""
-    ctx = jnp.stack([jnp.asarray(SLIP, y.dtype), sigma, jnp.zeros_like(sigma)])
+    zero = jnp.zeros_like(sigma)
+    ctx = jnp.stack([jnp.asarray(SLIP, y.dtype), sigma, zero, zero])
     f = _rhs(y, ctx, p)
 
     def cap(y_):
@@ -161,18 +164,34 @@ def _slip_guard(y: Array, sigma: Array, p: _Scaled) -> Array:
     return -sigma * trial - cap_rate
 
 
-def _guards(y: Array, ctx: Array, p: _Scaled) -> Array:
-    """(transition, tensile end, turn, contact end): each falls through zero where it fires."""
-    mode, sigma, turned = ctx[0], ctx[1], ctx[2]
+def _transition_guard(y: Array, ctx: Array, p: _Scaled) -> Array:
+    """The guard of the mode's transition: stick -> slip or slip -> stick."""
+    mode, sigma = ctx[0], ctx[1]
     one = jnp.ones_like(y[0])
     fn, _ = _normal(y, p)
-    g_cap = p.mu * fn - jnp.abs(_tangential(y, jnp.asarray(STICK, y.dtype), sigma, p))
-    g0 = jnp.where(mode == STICK, g_cap, jnp.where(mode == SLIP, _slip_guard(y, sigma, p), one))
+    cap, ft = p.mu * fn, jnp.abs(_tangential(y, jnp.asarray(STICK, y.dtype), sigma, p))
+    # No force against no cap (first contact; mu = 0 without slip) cannot start a slip.
+    g_cap = jnp.where((ft == 0) & (cap <= 0), one, cap - ft)
+    return jnp.where(mode == STICK, g_cap, jnp.where(mode == SLIP, _slip_guard(y, sigma, p), one))
+
+
+def _guards(y: Array, ctx: Array, p: _Scaled) -> Array:
+    r"""(transition, tensile end, turn, contact end, re-arm): each falls through zero where it
+    fires. A transition guard starts a mode at zero (up to rounding); until it has risen to
+    `ARM` it is *unarmed* (`ctx[3] = 0`): then it fires at $-$`ARM` (a mode that has to be left
+    at once, which also catches a guard that starts slightly negative) and the re-arm guard
+    fires at $+$`ARM`, so a guard never masks the others in the minimum."""
+    mode, turned, armed = ctx[0], ctx[2], ctx[3]
+    one = jnp.ones_like(y[0])
+    g = _transition_guard(y, ctx, p)
+    g0 = jnp.where(armed > 0, g, g + ARM)
+    rearm = jnp.where(armed > 0, one, ARM - g)
     # F_n / delta^(1/4): the same zero as F_n, crossed transversally (damped impacts only).
     tensile = 1.25 * _pos(y[0], 1.25) + p.eta * y[1]
     g1 = jnp.where((mode == FREE) | (p.eta <= 0), one, tensile)
     g2 = jnp.where(turned > 0, one, y[1])
-    return jnp.stack([g0, g1, g2, y[0]])
+    g3 = jnp.where(y[1] < 0, y[0], one)  # the contact's end (receding; 0 at first contact)
+    return jnp.stack([g0, g1, g2, g3, rearm])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -216,7 +235,13 @@ def _phase(y0: Array, ctx: Array, p: _Scaled):
     sol = _diffeqsolve(y0, ctx, p, span, event=True)
     y = sol.ys[-1]
     hit = jnp.asarray(sol.event_mask)
-    index = jnp.argmin(_guards(y, ctx, p)).astype(jnp.int32)
+    g = _guards(y, ctx, p)
+    # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force: mu F_n and
+    # |F_t| both 0) the contact's tangential part ends, not a slip.
+    receding = y[1] < 0
+    index = jnp.where(g[1] <= END_OVERLAP, 1, jnp.argmin(g))
+    index = jnp.where(receding & (g[3] <= END_OVERLAP), 3, index)
+    index = index.astype(jnp.int32)
     return sol.ts[-1], y, index, hit
 
 
@@ -249,7 +274,7 @@ def _phase_jvp(primals, tangents):
 class _Loop(NamedTuple):
     t: Array
     y: Array
-    ctx: Array  # (mode, sigma, turned)
+    ctx: Array  # (mode, sigma, turned, armed)
     done: Array
     ok: Array  # every phase ended on an event
     k: Array
@@ -275,8 +300,13 @@ def _initial_mode(p: _Scaled) -> tuple[Array, Array]:
     return jnp.where(slip, SLIP, STICK).astype(vc.dtype), sigma
 
 
+def _armed(y: Array, ctx: Array, p: _Scaled) -> Array:
+    """1.0 where the mode's transition guard starts at or above `ARM`."""
+    return (_transition_guard(y, ctx, p) >= ARM).astype(y.dtype)
+
+
 def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
-    mode, sigma, turned = c.ctx[0], c.ctx[1], c.ctx[2]
+    mode, sigma, turned, armed = c.ctx[0], c.ctx[1], c.ctx[2], c.ctx[3]
     ft_stick = _tangential(y, jnp.asarray(STICK, y.dtype), sigma, p)
     _, eta_n = _normal(y, p)
     vc = y[2] - y[3]
@@ -291,10 +321,12 @@ def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
     turn = index == 2
     done = (index == 3) | ((index == 1) & (y[0] <= END_OVERLAP))
     t_tan = jnp.where((index == 1) | (index == 3), t, c.t_tangential)
+    ctx = jnp.stack([new_mode.astype(y.dtype), new_sigma, jnp.where(turn, 1.0, turned), armed])
+    armed = jnp.where(transition, _armed(y, ctx, p), jnp.where(index == 4, 1.0, armed))
     return c._replace(
         t=t,
         y=y,
-        ctx=jnp.stack([new_mode.astype(y.dtype), new_sigma, jnp.where(turn, 1.0, turned)]),
+        ctx=ctx.at[3].set(armed),
         done=done,
         turn_mode=jnp.where(turn, mode, c.turn_mode),
         restuck=c.restuck | (to_stick & (turned > 0)),
@@ -309,10 +341,11 @@ def _solve_scaled(p: _Scaled) -> _Loop:
     mode0, sigma0 = _initial_mode(p)
     y0 = jnp.zeros((8,), dtype).at[1].set(1.0).at[2].set(p.u0).at[3].set(p.w0)
     zero = jnp.zeros((), dtype)
+    ctx0 = jnp.stack([mode0, sigma0, zero, zero])
     c0 = _Loop(
         t=zero,
         y=y0,
-        ctx=jnp.stack([mode0, sigma0, zero]),
+        ctx=ctx0.at[3].set(_armed(y0, ctx0, p)),
         done=jnp.asarray(False),
         ok=jnp.asarray(True),
         k=jnp.zeros((), jnp.int32),
@@ -494,13 +527,15 @@ def oblique_impact_components(
         )
     )
     end = _solve(p)
-    return _outcome(end, p, vn, r, mass, d_star, k)
+    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, k)
 
 
-def _outcome(end: _Loop, p: _Scaled, vn, r, mass, d_star, k) -> ObliqueOutcome:
+def _outcome(end: _Loop, p: _Scaled, vn, vt, omega0, r, mass, d_star, k) -> ObliqueOutcome:
     y = end.y
-    v_n, u, w = -y[..., 1] * vn, y[..., 2] * vn, y[..., 3] * vn
-    u0, w0 = p.u0 * vn, p.w0 * vn
+    # The changes, added to the inputs (a contact that never slips returns them exactly).
+    u0, w0 = jnp.asarray(vt, y.dtype), r * jnp.asarray(omega0, y.dtype)
+    v_n = -y[..., 1] * vn
+    u, w = u0 + (y[..., 2] - p.u0) * vn, w0 + (y[..., 3] - p.w0) * vn
     vc0, vc = u0 - w0, u - w
     nan = jnp.full_like(u, jnp.nan)
     e_in = 0.5 * (1.0 + p.u0**2 + p.j * p.w0**2)
@@ -511,7 +546,7 @@ def _outcome(end: _Loop, p: _Scaled, vn, r, mass, d_star, k) -> ObliqueOutcome:
     return ObliqueOutcome(
         normal_restitution=-y[..., 1],
         tangential_restitution=jnp.where(u0 != 0, u / jnp.where(u0 != 0, u0, 1.0), nan),
-        angular_velocity=w / r,
+        angular_velocity=jnp.asarray(omega0, y.dtype) + (y[..., 3] - p.w0) * vn / r,
         contact_point_velocity_ratio=jnp.where(vc0 != 0, vc / jnp.where(vc0 != 0, vc0, 1.0), nan),
         rebound_angle=jnp.degrees(jnp.arctan2(u, v_n)),
         contact_rebound_angle=jnp.degrees(jnp.arctan2(vc, v_n)),

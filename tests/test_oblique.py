@@ -1,0 +1,299 @@
+"""The oblique impact (issue 33, first slice) against the closed forms of the Chung & Ooi suite.
+
+Cheap by construction: every batched case runs through one compiled program of `LANES` lanes
+(inputs padded by repeating the last case), the gradient and the property test through the
+scalar one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxdem import _chung_ooi as co
+from jaxdem._oblique import oblique_impact, oblique_impact_components
+from jaxdem._tangential import (
+    TangentialLaw,
+    adhesive_limit,
+    dmt_pull_off,
+    effective_shear_modulus,
+    jkr_pull_off,
+    mindlin_stiffness,
+    tangential_force_rate,
+)
+
+LANES = 16
+
+
+def batch(vn, vt, mu, *, law=None, **kw):
+    """Solve up to LANES impacts in one call of the shared compiled program; numpy outcome."""
+    cols = {"vn": vn, "vt": vt, "mu": mu, **{k: v for k, v in kw.items() if np.ndim(v)}}
+    n = max(np.size(v) for v in cols.values())
+    assert n <= LANES
+
+    def pad(x):
+        x = np.broadcast_to(np.asarray(x, float), (n,))
+        return np.concatenate([x, np.full(LANES - n, x[-1])])
+
+    arrays = {k: pad(v) for k, v in cols.items()}
+    scalars = {k: v for k, v in kw.items() if not np.ndim(v)}
+    out = oblique_impact_components(
+        arrays.pop("vn"),
+        arrays.pop("vt"),
+        arrays.pop("mu"),
+        tangential=law,
+        **arrays,
+        **scalars,
+    )
+    return type(out)(*(np.asarray(x)[:n] for x in out))
+
+
+def wall(name, radius, **kw):
+    return {**co.material(name), "radius": radius, **kw}
+
+
+# ----------------------------------------------------------------------------------------------
+# Tests 1-3: the normal impact.
+
+
+@pytest.fixture(scope="module")
+def hertz_cases():
+    """Test 1 (two spheres as one on a wall of the same material: R/2, 4 rho) and test 2."""
+    cases = []
+    for name in co.TESTS[1]["materials"]:
+        m = co.material(name)
+        r, rho = co.pair_as_wall(0.01, m["density"])
+        cases.append(
+            (20.0, dict(m, radius=r, density=rho, target_youngs_modulus=m["youngs_modulus"]))
+        )
+    for name in co.TESTS[2]["materials"]:
+        cases.append((0.2, wall(name, 0.1)))
+    keys = ("youngs_modulus", "poisson_ratio", "density", "radius", "target_youngs_modulus")
+    cols = {k: [c[1].get(k, math.inf) for c in cases] for k in keys}
+    out = batch([c[0] for c in cases], 0.0, 0.3, **cols)
+    return cases, out
+
+
+def test_hertz_closed_forms(hertz_cases):
+    """Tests 1-2: max overlap, peak force and contact time of the elastic Hertz impact."""
+    cases, out = hertz_cases
+    for i, (v, c) in enumerate(cases):
+        mass = 4.0 / 3.0 * math.pi * c["density"] * c["radius"] ** 3
+        e2 = c.get("target_youngs_modulus", math.inf)
+        nu = c["poisson_ratio"]
+        e_eff = 1.0 / (
+            (1 - nu**2) / c["youngs_modulus"] + (0.0 if math.isinf(e2) else (1 - nu**2) / e2)
+        )
+        args = (mass, c["radius"], e_eff, v)
+        assert out.max_overlap[i] == pytest.approx(co.hertz_max_overlap(*args), rel=1e-8)
+        assert out.max_elastic_force[i] == pytest.approx(co.hertz_max_force(*args), rel=1e-8)
+        assert out.contact_time[i] == pytest.approx(co.hertz_contact_time(*args), rel=1e-8)
+        assert out.normal_restitution[i] == pytest.approx(1.0, abs=1e-8)
+
+
+def test_restitution_reproduced():
+    """Test 3: the restitution set (alpha_d by the exact inverse) is what comes out."""
+    es = np.array(co.TESTS[3]["restitution"])
+    out = batch(3.9, 0.0, 0.0, restitution=es, **wall("aluminium-oxide", 2.5e-3))
+    np.testing.assert_allclose(out.normal_restitution, es, rtol=1e-7)
+    assert np.all(out.converged)
+
+
+def test_head_on_matches_jaxdem_impact():
+    """theta = 0, no spin: e as jaxdem.impact's elastic Hertz-Tsuji law gives for the same
+    set-up (sphere on a wall of its own material, no adhesion), to Gear's tolerance."""
+    import jaxdem
+
+    m = co.material("aluminium-oxide")
+    alpha = float(jaxdem.damping_from_restitution(0.7))
+    p = jaxdem.sphere_on_wall(jaxdem.limestone(adhesion_force=0.0, alpha_d=alpha, **m), 2.5e-3)
+    ref = jaxdem.impact(p, 3.9, "elastic")
+    out = batch(3.9, 0.0, 0.3, alpha_d=alpha, target_youngs_modulus=m["youngs_modulus"],
+                **wall("aluminium-oxide", 2.5e-3))  # fmt: skip
+    assert out.normal_restitution[0] == pytest.approx(float(ref.restitution), rel=1e-6)
+    assert out.max_overlap[0] == pytest.approx(float(ref.max_overlap), rel=1e-6)
+    assert out.tangential_velocity[0] == 0.0 and out.angular_velocity[0] == 0.0
+
+
+# ----------------------------------------------------------------------------------------------
+# Tests 4-7: oblique.
+
+
+@pytest.fixture(scope="module")
+def test4():
+    """Test 4 at the angles above the rigid-body sliding threshold (32.5 deg), both materials."""
+    angles = np.array([40.0, 50.0, 60.0, 70.0, 80.0, 85.0])
+    th = np.radians(np.concatenate([angles, angles]))
+    cols = {k: np.repeat([co.material(n)[k] for n in co.TESTS[4]["materials"]], len(angles))
+            for k in ("youngs_modulus", "poisson_ratio", "density")}  # fmt: skip
+    out = batch(3.9 * np.cos(th), 3.9 * np.sin(th), 0.092, restitution=0.98, radius=2.5e-3, **cols)
+    return th, out
+
+
+def test_gross_sliding_limits(test4):
+    """Test 4: e_t = 1 - mu(1+e)/tan(theta), R omega' = 2.5 mu(1+e) V_n above the threshold.
+
+    Within 2e-4 relative: a compliant contact sticks for an instant at first contact (the
+    Tsuji term makes the cap grow as delta^(1/4)) and its force tracks the cap with the elastic
+    lag of k_t; both shrink as the angle leaves the threshold. (Near and below the threshold
+    the compliance changes the answer at order one: not a rigid-body comparison.)"""
+    th, out = test4
+    vn = 3.9 * np.cos(th)
+    rigid = co.rigid_oblique(vn, 3.9 * np.sin(th), 0.0, 0.092, 0.98)
+    assert np.all(rigid.sliding) and np.all(out.sliding)
+    np.testing.assert_allclose(out.tangential_restitution, 1 - 0.092 * 1.98 / np.tan(th), rtol=2e-4)
+    np.testing.assert_allclose(out.angular_velocity * 2.5e-3, rigid.rolling_velocity, rtol=2e-4)
+    np.testing.assert_allclose(out.normal_restitution, 0.98, rtol=1e-7)
+
+
+def test_sliding_regime_normalised(test4):
+    """Test 5 (V_n = 5 m/s, mu = 0.3, e = 1): V'_c/(mu V_n) = V_t/(mu V_n) - 7 and
+    R omega'/(mu V_n) = 5 in gross sliding; and test 6 (V_t = 0, spin R omega0 = V_n tan
+    theta): V'_c/V_c = 1 - 3.5 mu (1+e)/tan(theta) when that is >= 0."""
+    vt5 = np.array([15.0, 30.0, 70.0])
+    x6 = np.array([0.2, 0.5, 0.8])  # 3.5 mu (1+e) / tan(theta)
+    tan6 = 3.5 * 0.4 * 1.5 / x6
+    mats = co.TESTS[5]["materials"] * 3 + co.TESTS[6]["materials"] * 3
+    cols = {
+        k: [co.material(n)[k] for n in mats] for k in ("youngs_modulus", "poisson_ratio", "density")
+    }
+    vn = np.r_[np.full(6, 5.0), np.full(6, 0.2)]
+    vt = np.r_[np.repeat(vt5, 2), np.zeros(6)]
+    w0 = np.r_[np.zeros(6), np.repeat(0.2 * tan6 / 0.1, 2)]
+    out = batch(vn, vt, np.r_[np.full(6, 0.3), np.full(6, 0.4)], omega0=w0,
+                restitution=np.r_[np.ones(6), np.full(6, 0.5)],
+                radius=np.r_[np.full(6, 1e-5), np.full(6, 0.1)], **cols)  # fmt: skip
+    vc5 = out.tangential_velocity[:6] - 1e-5 * out.angular_velocity[:6]
+    np.testing.assert_allclose(vc5 / (0.3 * 5), np.repeat(vt5, 2) / 1.5 - 7, rtol=1e-4)
+    np.testing.assert_allclose(1e-5 * out.angular_velocity[:6] / 1.5, 5.0, rtol=1e-4)
+    # Test 6 (e = 0.5): the friction impulse is mu times the compressive normal impulse, and
+    # jaxdem's Hertz-Tsuji force (unclipped, as the head-on law) ends with a tensile tail, so
+    # int F_n+ dt exceeds m(1+e)V_n (by 3.3 % at e = 0.5); the rigid-body Delta V_c is a
+    # lower bound, reached to that excess.
+    ratio = (1 - out.contact_point_velocity_ratio[6:]) / np.repeat(x6, 2)
+    assert np.all((ratio > 1.0) & (ratio < 1.04)), ratio
+    assert np.all(out.sliding)
+
+
+def test_no_slip_exact():
+    """Test 7: contact points moving together (V_c = 0) stay so: V'_t = V_t, omega' = omega0,
+    exactly (the two spheres' relative problem is this one: no tangential force ever acts)."""
+    w0 = np.array([2.0, -3.0])
+    out = batch(0.2, 0.1 * w0, 0.4, omega0=w0, restitution=0.5,
+                **wall("aluminium-alloy", 0.1))  # fmt: skip
+    vt, w = co.no_slip_answer(0.1 * w0, w0)
+    assert np.array_equal(out.tangential_velocity, vt)
+    assert np.array_equal(out.angular_velocity, w)
+    np.testing.assert_allclose(out.normal_restitution, 0.5, rtol=1e-7)
+
+
+# ----------------------------------------------------------------------------------------------
+# Energy, derivatives, refusals.
+
+
+def energy_grid(law):
+    th = np.radians(np.tile([2.0, 10.0, 25.0, 45.0, 70.0, 80.0, 86.0, 89.5], 2))
+    nu = np.repeat([0.0, 0.45], 8)
+    out = batch(np.cos(th), np.sin(th), 0.3, radius=1e-3, density=2500.0,
+                youngs_modulus=7e10, poisson_ratio=nu, law=law)  # fmt: skip
+    assert np.all(out.converged)
+    assert np.all(np.abs(out.energy_residual) < 1e-7)  # closes to the tolerance (1e-10 a step)
+    return out
+
+
+@pytest.mark.parametrize("law", ["mindlin-rescaled", "linear-history"])
+def test_no_energy_gain(law):
+    """e = 1, no damping: at no angle (2-89.5 deg) and Poisson ratio (0, 0.45) does an impact
+    end with more kinetic energy (translation + rotation) than it started with."""
+    out = energy_grid(law)
+    assert np.all(out.energy_final <= out.energy_initial * (1 + 1e-9))
+    assert np.all(out.energy_friction >= -1e-9 * out.energy_initial)
+
+
+def test_total_mindlin_creates_energy():
+    """The total-displacement law F_t = -k_t(a) xi is no potential's force: while it sticks
+    on loading the stiffening spring does the work F_t^2 (da/dt)/(2 a k_t) that no normal force
+    pays for, so near-normal impacts end with more kinetic energy than they started with
+    (the failure the issue names; the rescaled law was introduced against it)."""
+    out = energy_grid("mindlin-total")
+    gain = out.energy_final / out.energy_initial - 1
+    assert np.max(gain) > 1e-4
+    assert np.all(gain[np.r_[4:8, 12:16]] <= 1e-9)  # gross sliding (70-89.5 deg): no gain
+
+
+def test_gradient_against_central_difference():
+    """d e_t / d mu and d omega' / d theta (forward mode) against central differences."""
+    kw = wall("aluminium-oxide", 2.5e-3, restitution=0.98)
+
+    def f(x):
+        o = oblique_impact(3.9, x[0], x[1], **kw)
+        return jnp.stack([o.tangential_restitution, o.angular_velocity])
+
+    tangent = jax.jit(lambda x, dx: jax.jvp(f, (x,), (dx,))[1])  # one program, two directions
+    x = jnp.array([20.0, 0.092])  # stick, slip and re-stick phases
+    for i, h in enumerate((1e-4, 1e-6)):
+        e = jnp.zeros(2).at[i].set(1.0)
+        fd = np.asarray((f(x + h * e) - f(x - h * e)) / (2 * h))
+        np.testing.assert_allclose(np.asarray(tangent(x, e)), fd, rtol=1e-5)
+
+
+def test_refusals():
+    kw = wall("steel", 1e-3)
+    with pytest.raises(ValueError, match="friction"):
+        oblique_impact(1.0, 30.0, -0.1, **kw)
+    for bad in (90.0, -1.0, 120.0):
+        with pytest.raises(ValueError, match="angle"):
+            oblique_impact(1.0, bad, 0.3, **kw)
+    with pytest.raises(ValueError, match="restitution"):
+        oblique_impact(1.0, 30.0, 0.3, restitution=1.5, **kw)
+    with pytest.raises(ValueError, match="speed"):
+        oblique_impact(0.0, 30.0, 0.3, **kw)
+    with pytest.raises(ValueError, match="tangential law"):
+        TangentialLaw(name="coulomb")
+    with pytest.raises(ValueError, match="not both"):
+        oblique_impact(1.0, 30.0, 0.3, restitution=0.9, alpha_d=0.1, **kw)
+
+
+def test_tangential_pieces():
+    """k_t = 8 G* a with 1/G* = (2-nu1)/G1 + (2-nu2)/G2 (rigid: 0); the caps and pull-offs."""
+    g = 70e9 / (2 * 1.3)
+    assert float(effective_shear_modulus(70e9, 0.3, math.inf, 0.3)) == pytest.approx(g / 1.7)
+    assert float(effective_shear_modulus(70e9, 0.3, 70e9, 0.3)) == pytest.approx(g / 3.4)
+    assert float(mindlin_stiffness(2.0, 3.0)) == 48.0
+    # At JKR pull-off (F_ne = -F_po) Thornton's cap is mu F_po: 1.5 pi w R*.
+    f_po = float(jkr_pull_off(0.1, 1e-6))
+    assert f_po == pytest.approx(1.5 * math.pi * 0.1e-6)
+    assert float(adhesive_limit(0.3, -f_po, f_po)) == pytest.approx(0.3 * f_po)
+    assert float(dmt_pull_off(0.1, 1e-6)) == pytest.approx(2 * math.pi * 0.1e-6)
+    # Total law in rate form: d(-k xi)/dt with k proportional to a.
+    assert float(tangential_force_rate(2.0, 5.0, 1.0, 0.5, 1.0, 1.0)) == pytest.approx(-5.0 + 1.0)
+    assert float(tangential_force_rate(2.0, 5.0, 1.0, 0.5, 0.0, 1.0)) == -5.0
+
+
+@settings(max_examples=4, deadline=None, derandomize=True)
+@given(
+    theta=st.floats(0.0, 89.0),
+    mu=st.floats(0.0, 1.0),
+    speed=st.floats(0.01, 20.0),
+)
+def test_property_physical_range(theta, mu, speed):
+    """Any (theta, mu, V), e = 1, no spin: no kinetic energy is created, the angular momentum
+    about the contact point is conserved (V_t + j R omega, the tangential force acts there),
+    and so e_t lies in its physical range [(1-j)/(1+j), 1] = [3/7, 1]: with u + jw = V_t fixed,
+    a passive tangential contact (u^2 + j w^2 <= V_t^2) leaves 0 <= w <= 2V_t/(1+j)."""
+    th = math.radians(theta)
+    vt = speed * math.sin(th)
+    out = batch(speed * math.cos(th), vt, mu, **wall("glass", 1e-3))
+    assert out.converged[0]
+    assert out.energy_final[0] <= out.energy_initial[0] * (1 + 1e-9)
+    assert out.energy_friction[0] >= -1e-9 * out.energy_initial[0]
+    momentum = out.tangential_velocity[0] + 0.4 * 1e-3 * out.angular_velocity[0]
+    assert momentum == pytest.approx(vt, rel=1e-9, abs=1e-12 * speed)
+    if theta > 0:
+        assert 3.0 / 7.0 - 1e-9 <= out.tangential_restitution[0] <= 1.0 + 1e-9
