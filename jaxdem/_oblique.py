@@ -26,8 +26,8 @@ before $\delta = 0$; the tangential contact ends there (the cap $\mu F_n$ reache
 
 Each phase is one `diffrax.diffeqsolve` (Tsit5, PID control at `rtol = atol = 1e-10` in float64,
 in units where $\delta_{max}$, $V_n$ and $m$ are 1) ended by a `diffrax.Event` on the minimum of
-the phase's guards (so the earliest crossing wins), located by Newton's method; the chain of
-phases is a `lax.while_loop`. The step-size control never decides a transition, so the result
+the phase's guards (so the earliest crossing wins), located by bisection of the last step's
+dense output (`_locate`); the chain of phases is a `lax.while_loop`. The step-size control never decides a transition, so the result
 does not depend on it beyond the tolerance. Derivatives (forward mode: `jax.jvp`, `jax.jacfwd`)
 are those of the flow: each phase's tangent is the solve's tangent to the located event time
 plus the implicit-function correction of the event time,
@@ -44,7 +44,6 @@ import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jax import lax
 
 from ._params import _check_value, damping_from_restitution
@@ -64,9 +63,13 @@ MODE_NAMES = ("stick", "slip", "free")
 #: Bound on the phases of one impact (stick/slip transitions, the turn, the end).
 MAX_PHASES = 32
 #: Bound on the steps of one phase's solve.
-MAX_STEPS = 16384
+MAX_STEPS = 4096
+#: Halvings of the event's step (`_locate`).
+BISECTIONS = 64
 #: Overlap (in units of $\delta_{max}$) below which a contact entering the free mode has ended.
 END_OVERLAP = 1e-9
+#: How far below zero a guard may be at a located event (rounding of the root find).
+LOCATED = 1e-6
 #: The value at which a transition guard that started a mode at zero is armed (`_guards`).
 ARM = 1e-9
 
@@ -172,7 +175,10 @@ def _transition_guard(y: Array, ctx: Array, p: _Scaled) -> Array:
     cap, ft = p.mu * fn, jnp.abs(_tangential(y, jnp.asarray(STICK, y.dtype), sigma, p))
     # No force against no cap (first contact; mu = 0 without slip) cannot start a slip.
     g_cap = jnp.where((ft == 0) & (cap <= 0), one, cap - ft)
-    return jnp.where(mode == STICK, g_cap, jnp.where(mode == SLIP, _slip_guard(y, sigma, p), one))
+    g = jnp.where(mode == STICK, g_cap, jnp.where(mode == SLIP, _slip_guard(y, sigma, p), one))
+    # At first contact the mode is the leading order's (`_initial_mode`): armed, whatever the
+    # rates' limits at delta = 0 (the slip guard's damping terms diverge as delta^(-3/4)).
+    return jnp.where(y[0] > 0, g, one)
 
 
 def _guards(y: Array, ctx: Array, p: _Scaled) -> Array:
@@ -210,7 +216,9 @@ def _diffeqsolve(y0, ctx, p, t1, event: bool):
         def cond(t, y, args, **kwargs):
             return jnp.min(_guards(y, *args))
 
-        ev = diffrax.Event(cond, root_finder=optx.Newton(rtol=tol, atol=tol), direction=False)
+        # The solve stops at the end of the step in which the minimum fell through zero;
+        # `_locate` bisects that step's dense output.
+        ev = diffrax.Event(cond, direction=False)
     return diffrax.diffeqsolve(
         diffrax.ODETerm(lambda t, y, args: _rhs(y, *args)),
         diffrax.Tsit5(),
@@ -219,7 +227,7 @@ def _diffeqsolve(y0, ctx, p, t1, event: bool):
         dt0=None,
         y0=y0,
         args=(ctx, p),
-        saveat=diffrax.SaveAt(t1=True),
+        saveat=diffrax.SaveAt(t1=True, dense=event),
         stepsize_controller=diffrax.PIDController(rtol=tol, atol=tol),
         event=ev,
         adjoint=diffrax.ForwardMode(),
@@ -228,21 +236,44 @@ def _diffeqsolve(y0, ctx, p, t1, event: bool):
     )
 
 
+def _locate(sol, ctx: Array, p: _Scaled) -> tuple[Array, Array]:
+    """The first zero of the guards' minimum in the last step, by bisection of the dense
+    output: the minimum is continuous, positive at the step's start and not at its end, but it
+    has a kink where two guards cross within the step (a slip ending at the turn), on which
+    Newton's method can land off the root. Returns the time and state at the bracket's upper
+    end (the guard has fired there, by less than the resolution of the time)."""
+    ts, n = sol.interpolation.ts, sol.interpolation.ts_size
+    lo, hi = ts[jnp.maximum(n - 2, 0)], ts[n - 1]
+
+    def bisect(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        above = jnp.min(_guards(sol.evaluate(mid), ctx, p)) > 0
+        return jnp.where(above, mid, lo), jnp.where(above, hi, mid)
+
+    _, hi = lax.fori_loop(0, BISECTIONS, bisect, (lo, hi))
+    return hi, sol.evaluate(hi)
+
+
 @jax.custom_jvp
 def _phase(y0: Array, ctx: Array, p: _Scaled):
     """Integrate one phase to its first event: (duration, end state, guard index, hit)."""
     span = jnp.asarray(1e3, y0.dtype)  # contact lasts ~3 units
     sol = _diffeqsolve(y0, ctx, p, span, event=True)
-    y = sol.ys[-1]
-    hit = jnp.asarray(sol.event_mask)
+    event = jnp.asarray(sol.event_mask)
+    t_hit, y_hit = _locate(sol, ctx, p)
+    t = jnp.where(event, t_hit, sol.ts[-1])
+    y = jnp.where(event, y_hit, sol.ys[-1])
     g = _guards(y, ctx, p)
+    # An event is where one guard reached zero and none is below it (else: not converged).
+    hit = event & (jnp.min(g) > -LOCATED)
     # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force: mu F_n and
     # |F_t| both 0) the contact's tangential part ends, not a slip.
     receding = y[1] < 0
     index = jnp.where(g[1] <= END_OVERLAP, 1, jnp.argmin(g))
     index = jnp.where(receding & (g[3] <= END_OVERLAP), 3, index)
     index = index.astype(jnp.int32)
-    return sol.ts[-1], y, index, hit
+    return t, y, index, hit
 
 
 @_phase.defjvp
