@@ -312,7 +312,6 @@ class _Loop(NamedTuple):
     turn_mode: Array
     restuck: Array  # stuck again after the turn
     d_max: Array
-    t_tangential: Array  # when the tangential contact ended (free mode or the end)
 
 
 def _initial_mode(p: _Scaled) -> tuple[Array, Array]:
@@ -351,7 +350,6 @@ def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
     new_mode = jnp.where(index == 1, FREE, new_mode)
     turn = index == 2
     done = (index == 3) | ((index == 1) & (y[0] <= END_OVERLAP))
-    t_tan = jnp.where((index == 1) | (index == 3), t, c.t_tangential)
     ctx = jnp.stack([new_mode.astype(y.dtype), new_sigma, jnp.where(turn, 1.0, turned), armed])
     armed = jnp.where(transition, _armed(y, ctx, p), jnp.where(index == 4, 1.0, armed))
     return c._replace(
@@ -362,7 +360,6 @@ def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
         turn_mode=jnp.where(turn, mode, c.turn_mode),
         restuck=c.restuck | (to_stick & (turned > 0)),
         d_max=jnp.where(turn, y[0], c.d_max),
-        t_tangential=t_tan,
     )
 
 
@@ -383,7 +380,6 @@ def _solve_scaled(p: _Scaled) -> _Loop:
         turn_mode=mode0,
         restuck=jnp.asarray(False),
         d_max=zero,
-        t_tangential=zero,
     )
 
     def cond(c: _Loop):
