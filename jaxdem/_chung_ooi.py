@@ -75,7 +75,8 @@ def pair_as_wall(radius: float, density: float) -> tuple[float, float]:
 # ----------------------------------------------------------------------------------------------
 # Hertz (tests 1-2).
 
-#: $\int_0^1(1-x^{5/2})^{-1/2}dx = \tfrac25B(\tfrac25,\tfrac12)$: $t_c = 2\times$ this $\times\delta_{max}/v$.
+#: $\int_0^1(1-x^{5/2})^{-1/2}dx = \tfrac25B(\tfrac25,\tfrac12)$;
+#: $t_c = 2\times$ this $\times\delta_{max}/v$.
 _HALF_PERIOD = 0.4 * math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
 
 

@@ -24,15 +24,15 @@ before $\delta = 0$; the tangential contact ends there (the cap $\mu F_n$ reache
   uses (on loading this is Mindlin's micro-slip, re-sticking before $V_c = 0$).
 - *free*: after $F_n$ reaches 0 (damped only), no tangential force until $\delta = 0$.
 
-Each phase is one `diffrax.diffeqsolve` (Tsit5, PID control at `rtol = atol = 1e-10` in float64,
-in units where $\delta_{max}$, $V_n$ and $m$ are 1) ended by a `diffrax.Event` on the minimum of
-the phase's guards (so the earliest crossing wins), located by bisection of the last step's
-dense output (`_locate`); the chain of phases is a `lax.while_loop`. The step-size control never decides a transition, so the result
-does not depend on it beyond the tolerance. Derivatives (forward mode: `jax.jvp`, `jax.jacfwd`)
-are those of the flow: each phase's tangent is the solve's tangent to the located event time
-plus the implicit-function correction of the event time,
-$\delta t^* = -(\nabla g\cdot\delta y + \partial_pg\,\delta p)/(\nabla g\cdot f)$, as in
-`jaxdem._reference` (differentiating diffrax's event location directly is inaccurate).
+Each phase is one `diffrax.diffeqsolve` (Tsit5, PID control at `rtol = atol = 1e-10` in
+float64, in units where $\delta_{max}$, $V_n$ and $m$ are 1) ended by a `diffrax.Event` on the
+minimum of the phase's guards (so the earliest crossing wins), located by bisection of the last
+step's dense output (`_locate`); the chain of phases is a `lax.while_loop`. The step-size
+control never decides a transition, so the result does not depend on it beyond the tolerance.
+Derivatives (forward mode: `jax.jvp`, `jax.jacfwd`) are those of the flow: each phase's
+tangent is the solve's tangent to the located event time plus the implicit-function correction
+of the event time, $\delta t^* = -(\nabla g\cdot\delta y + \partial_pg\,\delta p)/(\nabla g\cdot f)$,
+as in `jaxdem._reference` (differentiating diffrax's event location directly is inaccurate).
 """
 
 from __future__ import annotations
@@ -267,8 +267,8 @@ def _phase(y0: Array, ctx: Array, p: _Scaled):
     g = _guards(y, ctx, p)
     # An event is where one guard reached zero and none is below it (else: not converged).
     hit = event & (jnp.min(g) > -LOCATED)
-    # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force: mu F_n and
-    # |F_t| both 0) the contact's tangential part ends, not a slip.
+    # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force:
+    # mu F_n and |F_t| both 0) the contact's tangential part ends, not a slip.
     receding = y[1] < 0
     index = jnp.where(g[1] <= END_OVERLAP, 1, jnp.argmin(g))
     index = jnp.where(receding & (g[3] <= END_OVERLAP), 3, index)
