@@ -316,7 +316,7 @@ def concrete(x: Any) -> np.ndarray | None:
         return None
 
 
-def _check_value(name: str, x: Any, test: Any, allowed: str) -> None:
+def check_value(name: str, x: Any, test: Any, allowed: str) -> None:
     v = concrete(x)
     if v is None:
         return
@@ -337,7 +337,7 @@ def show_value(v: np.ndarray) -> str:
 
 
 def _check_positive(name: str, x: Any, unit: str) -> None:
-    _check_value(name, x, lambda v: v > 0, f"> 0 {unit}")
+    check_value(name, x, lambda v: v > 0, f"> 0 {unit}")
 
 
 def check_params(params: Params) -> None:
@@ -351,7 +351,7 @@ def check_params(params: Params) -> None:
         raise TypeError(f"expected jaxdem.Params, got {type(params).__name__}")
     for name in PARAM_NAMES:
         test, allowed = _RULES[name]
-        _check_value(name, getattr(params, name), test, allowed)
+        check_value(name, getattr(params, name), test, allowed)
     kp, ka = concrete(params.kappa_p), concrete(params.kappa_a)
     if kp is not None and ka is not None and not np.all(kp < ka):
         raise ValueError(
@@ -373,4 +373,4 @@ def inputs_in_range(params: Params, v0: Array) -> Array:
 
 def check_velocity(v0: Any) -> None:
     """Raise `ValueError` unless the impact velocity `v0` is finite and > 0 m/s."""
-    _check_value("v0", v0, lambda v: v > 0, "> 0 m/s")
+    check_value("v0", v0, lambda v: v > 0, "> 0 m/s")

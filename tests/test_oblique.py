@@ -16,9 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxdem import _chung_ooi as co
-from jaxdem._oblique import oblique_impact, oblique_impact_components
-from jaxdem._tangential import (
+from jaxdem.contact import (
     TangentialLaw,
     adhesive_limit,
     dmt_pull_off,
@@ -27,6 +25,8 @@ from jaxdem._tangential import (
     mindlin_stiffness,
     tangential_force_rate,
 )
+from jaxdem.paper import _chung_ooi as co
+from jaxdem.studies import oblique_impact, oblique_impact_components
 
 LANES = 16
 

@@ -14,6 +14,13 @@ from ..contact import Scales as Scales
 from ._batch import gear_solve_batch as gear_solve_batch
 from ._gear import gear_solve as gear_solve
 from ._lanes import lane_function as lane_function
+from ._oblique import FREE as FREE
+from ._oblique import MODE_NAMES as MODE_NAMES
+from ._oblique import SLIP as SLIP
+from ._oblique import STICK as STICK
+from ._oblique import ObliqueCoefficients as ObliqueCoefficients
+from ._oblique import ObliqueEnd as ObliqueEnd
+from ._oblique import solve_oblique as solve_oblique
 from ._scheme import GEAR_CORRECTOR as GEAR_CORRECTOR
 from ._scheme import GEAR_CORRECTOR_POSITION_ONLY as GEAR_CORRECTOR_POSITION_ONLY
 from ._scheme import GearOptions as GearOptions

@@ -1,5 +1,5 @@
 r"""The oblique impact of a sphere on a flat target: Hertz–Tsuji normal force, a tangential law
-(`jaxdem._tangential`), rotation, and stick/slip as events of a hybrid system (docs/oblique.md).
+(`jaxdem.contact`), rotation, and stick/slip as events of a hybrid system (docs/model.md §9).
 
 **Set-up and signs.** A sphere (radius $R$, mass $m$, moment of inertia $I = jmR^2$, $j = 0.4$
 for a solid sphere) meets a flat target with normal approach speed $V_n > 0$, tangential
@@ -9,7 +9,7 @@ tangential force $F_t$ on the sphere acts along $x$ at the contact point:
 $m\dot V_t = F_t$, $I\dot\omega = -RF_t$, hence $\dot V_c = (1 + 1/j)F_t/m = 3.5F_t/m$.
 
 **Normal.** $m\ddot\delta = -F_n$, $F_n = K\delta^{3/2} + \alpha_d\sqrt{mK}\,\delta^{1/4}\dot\delta$
-(Hertz, `jaxdem._contact.hertz_force`; Tsuji, `tsuji_damping`), $K = \tfrac43E^*R^{1/2}$, with
+(Hertz, `jaxdem.contact.hertz_force`; Tsuji, `tsuji_damping`), $K = \tfrac43E^*R^{1/2}$, with
 $\alpha_d$ from a restitution by `damping_from_restitution` (Antypov & Elliott 2011). The
 normal force is not clipped (jaxdem's head-on law), so with damping it turns tensile shortly
 before $\delta = 0$; the tangential contact ends there (the cap $\mu F_n$ reaches 0).
@@ -32,28 +32,21 @@ control never decides a transition, so the result does not depend on it beyond t
 Derivatives (forward mode: `jax.jvp`, `jax.jacfwd`) are those of the flow: each phase's
 tangent is the solve's tangent to the located event time plus the implicit-function correction
 of the event time, $\delta t^* = -(\nabla g\cdot\delta y + \partial_pg\,\delta p)/(\nabla g\cdot f)$,
-as in `jaxdem._reference` (differentiating diffrax's event location directly is inaccurate).
+as in `jaxdem.integrate._reference` (differentiating diffrax's event location directly is inaccurate).
 """
 
 from __future__ import annotations
 
-import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._params import _check_value, damping_from_restitution
-from ._tangential import (
-    TangentialLaw,
-    effective_shear_modulus,
-    normal_effective_modulus,
+from ..contact import (
     radius_rate,
     tangential_force_rate,
-    tangential_law,
 )
 
 Array = jax.Array
@@ -74,7 +67,7 @@ LOCATED = 1e-6
 ARM = 1e-9
 
 
-class _Scaled(NamedTuple):
+class ObliqueCoefficients(NamedTuple):
     r"""The dimensionless problem: lengths in $\delta^* = (5mV_n^2/4K)^{2/5}$ (the undamped
     maximum overlap), velocities in $V_n$, mass $m$; then $K = 5/4$ and
     $k_t = \kappa\delta^{1/2}$ with $\kappa = 7.5\,G^*/E^*$."""
@@ -103,18 +96,18 @@ def _pos(x: Array, p: float) -> Array:
     return jnp.where(pos, jnp.where(pos, x, 1.0) ** p, 0.0)
 
 
-def _normal(y: Array, p: _Scaled) -> tuple[Array, Array]:
+def _normal(y: Array, p: ObliqueCoefficients) -> tuple[Array, Array]:
     """Total normal force and the Tsuji coefficient $\\eta_n$."""
     d, v = y[0], y[1]
     eta_n = p.eta * _pos(d, 0.25)
     return 1.25 * _pos(d, 1.5) + eta_n * v, eta_n
 
 
-def _stiffness(y: Array, p: _Scaled) -> Array:
+def _stiffness(y: Array, p: ObliqueCoefficients) -> Array:
     return p.kappa * jnp.where(p.mindlin > 0, _pos(y[0], 0.5), jnp.sqrt(p.dref))
 
 
-def _tangential(y: Array, mode: Array, sigma: Array, p: _Scaled) -> Array:
+def _tangential(y: Array, mode: Array, sigma: Array, p: ObliqueCoefficients) -> Array:
     fn, eta_n = _normal(y, p)
     vc = y[2] - y[3]
     stick = y[4] - p.xt * eta_n * vc
@@ -122,12 +115,12 @@ def _tangential(y: Array, mode: Array, sigma: Array, p: _Scaled) -> Array:
     return jnp.where(mode == STICK, stick, jnp.where(mode == SLIP, slip, jnp.zeros_like(fn)))
 
 
-def _stick_rate(y: Array, fs: Array, p: _Scaled) -> Array:
+def _stick_rate(y: Array, fs: Array, p: ObliqueCoefficients) -> Array:
     vc = y[2] - y[3]
     return tangential_force_rate(fs, _stiffness(y, p), vc, radius_rate(y[0], y[1]), p.rl, p.ru)
 
 
-def _rhs(y: Array, ctx: Array, p: _Scaled) -> Array:
+def _rhs(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
     mode, sigma = ctx[0], ctx[1]
     fn, eta_n = _normal(y, p)
     ft = _tangential(y, mode, sigma, p)
@@ -148,7 +141,7 @@ def _rhs(y: Array, ctx: Array, p: _Scaled) -> Array:
     )
 
 
-def _slip_guard(y: Array, sigma: Array, p: _Scaled) -> Array:
+def _slip_guard(y: Array, sigma: Array, p: ObliqueCoefficients) -> Array:
     r"""$\ge 0$ while slipping: the stick law's rate of $|F_t|$ minus the cap's rate, both along
     the slip flow, with the stored force $F_s = -\sigma\mu F_n + \eta_tV_c$ (continuous $F_t$)."""
     zero = jnp.zeros_like(sigma)
@@ -167,7 +160,7 @@ def _slip_guard(y: Array, sigma: Array, p: _Scaled) -> Array:
     return -sigma * trial - cap_rate
 
 
-def _transition_guard(y: Array, ctx: Array, p: _Scaled) -> Array:
+def _transition_guard(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
     """The guard of the mode's transition: stick -> slip or slip -> stick."""
     mode, sigma = ctx[0], ctx[1]
     one = jnp.ones_like(y[0])
@@ -181,7 +174,7 @@ def _transition_guard(y: Array, ctx: Array, p: _Scaled) -> Array:
     return jnp.where(y[0] > 0, g, one)
 
 
-def _guards(y: Array, ctx: Array, p: _Scaled) -> Array:
+def _guards(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
     r"""(transition, tensile end, turn, contact end, re-arm): each falls through zero where it
     fires. A transition guard starts a mode at zero (up to rounding); until it has risen to
     `ARM` it is *unarmed* (`ctx[3] = 0`): then it fires at $-$`ARM` (a mode that has to be left
@@ -209,6 +202,8 @@ def _tolerance(dtype) -> float:
 
 
 def _diffeqsolve(y0, ctx, p, t1, event: bool):
+    import diffrax  # on first use: diffrax takes a third of a second to import
+
     tol = _tolerance(y0.dtype)
     ev = None
     if event:
@@ -236,7 +231,7 @@ def _diffeqsolve(y0, ctx, p, t1, event: bool):
     )
 
 
-def _locate(sol, ctx: Array, p: _Scaled) -> tuple[Array, Array]:
+def _locate(sol, ctx: Array, p: ObliqueCoefficients) -> tuple[Array, Array]:
     """The first zero of the guards' minimum in the last step, by bisection of the dense
     output: the minimum is continuous, positive at the step's start and not at its end, but it
     has a kink where two guards cross within the step (a slip ending at the turn), on which
@@ -256,7 +251,7 @@ def _locate(sol, ctx: Array, p: _Scaled) -> tuple[Array, Array]:
 
 
 @jax.custom_jvp
-def _phase(y0: Array, ctx: Array, p: _Scaled):
+def _phase(y0: Array, ctx: Array, p: ObliqueCoefficients):
     """Integrate one phase to its first event: (duration, end state, guard index, hit)."""
     span = jnp.asarray(1e3, y0.dtype)  # contact lasts ~3 units
     sol = _diffeqsolve(y0, ctx, p, span, event=True)
@@ -302,7 +297,7 @@ def _phase_jvp(primals, tangents):
 # The chain of phases.
 
 
-class _Loop(NamedTuple):
+class ObliqueEnd(NamedTuple):
     t: Array
     y: Array
     ctx: Array  # (mode, sigma, turned, armed)
@@ -314,7 +309,7 @@ class _Loop(NamedTuple):
     d_max: Array
 
 
-def _initial_mode(p: _Scaled) -> tuple[Array, Array]:
+def _initial_mode(p: ObliqueCoefficients) -> tuple[Array, Array]:
     r"""The mode at first contact, from the leading order as $\delta \to 0$: with damping the cap
     $\mu\eta_n\delta^{1/4}$ outgrows the spring, so it sticks unless the tangential damping
     alone exceeds it ($x_t|V_c| > \mu V_n$); undamped, the Mindlin force grows as
@@ -330,12 +325,12 @@ def _initial_mode(p: _Scaled) -> tuple[Array, Array]:
     return jnp.where(slip, SLIP, STICK).astype(vc.dtype), sigma
 
 
-def _armed(y: Array, ctx: Array, p: _Scaled) -> Array:
+def _armed(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
     """1.0 where the mode's transition guard starts at or above `ARM`."""
     return (_transition_guard(y, ctx, p) >= ARM).astype(y.dtype)
 
 
-def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
+def _jump(c: ObliqueEnd, t: Array, y: Array, index: Array, p: ObliqueCoefficients) -> ObliqueEnd:
     mode, sigma, turned, armed = c.ctx[0], c.ctx[1], c.ctx[2], c.ctx[3]
     ft_stick = _tangential(y, jnp.asarray(STICK, y.dtype), sigma, p)
     _, eta_n = _normal(y, p)
@@ -363,14 +358,14 @@ def _jump(c: _Loop, t: Array, y: Array, index: Array, p: _Scaled) -> _Loop:
     )
 
 
-def _solve_scaled(p: _Scaled) -> _Loop:
+def _solve_scaled(p: ObliqueCoefficients) -> ObliqueEnd:
     """The whole impact, dimensionless: the chain of phase solves."""
     dtype = p.u0.dtype
     mode0, sigma0 = _initial_mode(p)
     y0 = jnp.zeros((8,), dtype).at[1].set(1.0).at[2].set(p.u0).at[3].set(p.w0)
     zero = jnp.zeros((), dtype)
     ctx0 = jnp.stack([mode0, sigma0, zero, zero])
-    c0 = _Loop(
+    c0 = ObliqueEnd(
         t=zero,
         y=y0,
         ctx=ctx0.at[3].set(_armed(y0, ctx0, p)),
@@ -382,10 +377,10 @@ def _solve_scaled(p: _Scaled) -> _Loop:
         d_max=zero,
     )
 
-    def cond(c: _Loop):
+    def cond(c: ObliqueEnd):
         return ~c.done & c.ok & (c.k < MAX_PHASES)
 
-    def body(c: _Loop) -> _Loop:
+    def body(c: ObliqueEnd) -> ObliqueEnd:
         dt, y, index, hit = _phase(c.y, c.ctx, p)
         nxt = _jump(c, c.t + dt, y, index, p)
         return nxt._replace(ok=hit, k=c.k + 1)
@@ -397,214 +392,12 @@ _solve_scaled_jit = jax.jit(_solve_scaled)
 _solve_batch_jit = jax.jit(jax.vmap(_solve_scaled))
 
 
-def _solve(p: _Scaled) -> _Loop:
+def solve_oblique(p: ObliqueCoefficients) -> ObliqueEnd:
     """One impact (scalar fields), or a batch over the broadcast shape of the fields (one
     vmapped program: its lanes run together)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in p))
     if shape == ():
         return _solve_scaled_jit(p)
-    flat = _Scaled(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
+    flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
     end = _solve_batch_jit(flat)
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)
-
-
-# ----------------------------------------------------------------------------------------------
-# The public solve.
-
-
-class ObliqueOutcome(NamedTuple):
-    r"""What one oblique impact returns (SI; angles in degrees; velocities after the impact).
-
-    - `normal_restitution` $e = V'_n/V_n$; `tangential_restitution` $e_t = V'_t/V_t$ of the
-      centre (NaN where $V_t = 0$: undefined).
-    - `angular_velocity` $\omega'$ (rad/s, $> 0$ forward rolling for $V_t > 0$).
-    - `contact_point_velocity_ratio` $V'_c/V_c$, $V_c = V_t - R\omega$ (NaN where $V_c = 0$).
-    - `rebound_angle` $\arctan(V'_t/V'_n)$ of the centre; `contact_rebound_angle`
-      $\arctan(V'_c/V'_n)$ of the contact point (deg).
-    - `sliding`: the contact slid from the maximum compression to the end without sticking
-      again (gross sliding in the restitution; a Mindlin contact always slips in its last
-      instants, where the cap vanishes, so that alone does not count).
-    - `normal_velocity` $V'_n$, `tangential_velocity` $V'_t$ (m/s); `contact_time` (s);
-      `max_overlap` $\delta_{max}$ (m); `max_elastic_force` $K\delta_{max}^{3/2}$ (N, the peak
-      force when undamped).
-    - energies (J): `energy_initial`, `energy_final` (kinetic, translation + rotation),
-      `energy_damping` $W_d = \int\eta_n\dot\delta^2dt$ (Tsuji, normal), `energy_friction`
-      $W_f = \int -F_tV_c\,dt$ over the contact: all the tangential work, lost, since the
-      tangential spring is unloaded when the contact ends (Coulomb sliding, the history
-      rules' non-conservation, tangential damping); `energy_slip`, the part done while
-      slipping (either part alone may be negative: energy stored while sticking is returned
-      while the shrinking cap pins the force); `energy_residual`
-      $(E_{in} - E_{out} - W_d - W_f)/E_{in}$, the integration error.
-    - `converged`: every phase ended on its event within the budgets; `n_phases`.
-    """
-
-    normal_restitution: Array
-    tangential_restitution: Array
-    angular_velocity: Array
-    contact_point_velocity_ratio: Array
-    rebound_angle: Array
-    contact_rebound_angle: Array
-    sliding: Array
-    normal_velocity: Array
-    tangential_velocity: Array
-    contact_time: Array
-    max_overlap: Array
-    max_elastic_force: Array
-    energy_initial: Array
-    energy_final: Array
-    energy_damping: Array
-    energy_friction: Array
-    energy_slip: Array
-    energy_residual: Array
-    converged: Array
-    n_phases: Array
-
-
-def _check(name: str, x: Any, test: Any, allowed: str) -> None:
-    _check_value(name, x, test, allowed)
-
-
-def _damping(restitution: Any, alpha_d: Any) -> Array:
-    if restitution is not None and alpha_d is not None:
-        raise ValueError("give restitution or alpha_d, not both")
-    if restitution is not None:
-        _check("restitution", restitution, lambda e: (e > 0) & (e <= 1), "in (0, 1]")
-        return damping_from_restitution(restitution)
-    if alpha_d is None:
-        return jnp.zeros(())
-    _check("alpha_d", alpha_d, lambda a: (a >= 0) & (a < math.sqrt(5.0)), "in [0, sqrt(5))")
-    return jnp.asarray(alpha_d, dtype=float)
-
-
-def _check_material(radius, density, youngs_modulus, poisson_ratio, target_e, target_nu, j):
-    _check("radius", radius, lambda r: r > 0, "> 0 m")
-    _check("density", density, lambda r: r > 0, "> 0 kg/m^3")
-    _check("youngs_modulus", youngs_modulus, lambda e: e > 0, "> 0 Pa")
-    _check("poisson_ratio", poisson_ratio, lambda n: (n >= 0) & (n < 0.5), "in [0, 0.5)")
-    v = np.asarray(target_e, dtype=float) if not isinstance(target_e, jax.core.Tracer) else None
-    if v is not None and not np.all(v > 0):  # inf (rigid) allowed
-        raise ValueError(f"target_youngs_modulus must be > 0 Pa (inf: rigid), got {v}")
-    _check("target_poisson_ratio", target_nu, lambda n: (n >= 0) & (n < 0.5), "in [0, 0.5)")
-    _check("inertia_factor", j, lambda x: x > 0, "> 0 (0.4: solid sphere)")
-
-
-def oblique_impact_components(
-    normal_velocity: Any,
-    tangential_velocity: Any,
-    friction: Any,
-    *,
-    radius: Any,
-    density: Any,
-    youngs_modulus: Any,
-    poisson_ratio: Any,
-    target_youngs_modulus: Any = math.inf,
-    target_poisson_ratio: Any = None,
-    restitution: Any = None,
-    alpha_d: Any = None,
-    omega0: Any = 0.0,
-    inertia_factor: Any = 0.4,
-    tangential: str | TangentialLaw | None = None,
-) -> ObliqueOutcome:
-    r"""Oblique impact of a sphere on a flat target from the velocity components: normal
-    approach $V_n > 0$ and tangential $V_t$ of the centre (m/s), spin `omega0` (rad/s),
-    friction $\mu \ge 0$. Material: `radius` (m), `density` (kg/m³), `youngs_modulus` (Pa),
-    `poisson_ratio`; the target's `target_youngs_modulus` (Pa, `inf`: rigid, the default) and
-    `target_poisson_ratio` (default the particle's). Normal damping from `restitution`
-    ($0 < e \le 1$, exact for Hertz–Tsuji) or `alpha_d`; neither: elastic. `inertia_factor`
-    $j = I/(mR^2)$; `tangential`: a law name or `TangentialLaw` (`jaxdem._tangential`).
-
-    jit-, vmap- and forward-mode differentiable in every numerical input; concrete inputs are
-    validated (`ValueError` naming the parameter)."""
-    law = tangential_law(tangential)
-    nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
-    _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
-    _check("tangential_velocity", tangential_velocity, lambda v: np.isfinite(v), "finite (m/s)")
-    _check("friction", friction, lambda m: m >= 0, ">= 0")
-    _check("omega0", omega0, lambda w: np.isfinite(w), "finite (rad/s)")
-    _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
-                    inertia_factor)  # fmt: skip
-    alpha = _damping(restitution, alpha_d)
-    vn = jnp.asarray(normal_velocity, dtype=float)
-    r = jnp.asarray(radius, dtype=float)
-    mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
-    e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
-    g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
-    k = (4.0 / 3.0) * e_star * jnp.sqrt(r)
-    d_star = (1.25 * mass * vn**2 / k) ** 0.4
-    mindlin, rl, ru = law.coefficients()
-    a_ref = law.reference_radius
-    dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
-    dtype = jnp.result_type(vn, d_star)
-    p = _Scaled(
-        *(
-            jnp.asarray(x, dtype)
-            for x in (
-                7.5 * g_star / e_star,
-                alpha * math.sqrt(1.25),
-                friction,
-                inertia_factor,
-                law.damping,
-                mindlin,
-                rl,
-                ru,
-                dref,
-                jnp.asarray(tangential_velocity) / vn,
-                r * jnp.asarray(omega0) / vn,
-            )
-        )
-    )
-    end = _solve(p)
-    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, k)
-
-
-def _outcome(end: _Loop, p: _Scaled, vn, vt, omega0, r, mass, d_star, k) -> ObliqueOutcome:
-    y = end.y
-    # The changes, added to the inputs (a contact that never slips returns them exactly).
-    u0, w0 = jnp.asarray(vt, y.dtype), r * jnp.asarray(omega0, y.dtype)
-    v_n = -y[..., 1] * vn
-    u, w = u0 + (y[..., 2] - p.u0) * vn, w0 + (y[..., 3] - p.w0) * vn
-    vc0, vc = u0 - w0, u - w
-    nan = jnp.full_like(u, jnp.nan)
-    e_in = 0.5 * (1.0 + p.u0**2 + p.j * p.w0**2)
-    e_out = 0.5 * (y[..., 1] ** 2 + y[..., 2] ** 2 + p.j * y[..., 3] ** 2)
-    unit = mass * vn**2
-    residual = (e_in - e_out - y[..., 5] - y[..., 6] - y[..., 7]) / e_in
-    sliding = (end.turn_mode == SLIP) & ~end.restuck
-    return ObliqueOutcome(
-        normal_restitution=-y[..., 1],
-        tangential_restitution=jnp.where(u0 != 0, u / jnp.where(u0 != 0, u0, 1.0), nan),
-        angular_velocity=jnp.asarray(omega0, y.dtype) + (y[..., 3] - p.w0) * vn / r,
-        contact_point_velocity_ratio=jnp.where(vc0 != 0, vc / jnp.where(vc0 != 0, vc0, 1.0), nan),
-        rebound_angle=jnp.degrees(jnp.arctan2(u, v_n)),
-        contact_rebound_angle=jnp.degrees(jnp.arctan2(vc, v_n)),
-        sliding=sliding,
-        normal_velocity=v_n,
-        tangential_velocity=u,
-        contact_time=end.t * d_star / vn,
-        max_overlap=end.d_max * d_star,
-        max_elastic_force=k * (end.d_max * d_star) ** 1.5,
-        energy_initial=e_in * unit,
-        energy_final=e_out * unit,
-        energy_damping=y[..., 5] * unit,
-        energy_friction=(y[..., 6] + y[..., 7]) * unit,
-        energy_slip=y[..., 6] * unit,
-        energy_residual=residual,
-        converged=end.done & end.ok,
-        n_phases=end.k,
-    )
-
-
-def oblique_impact(
-    speed: Any,
-    angle: Any,
-    friction: Any,
-    **kwargs: Any,
-) -> ObliqueOutcome:
-    r"""Oblique impact at `speed` $|V|$ (m/s) of the centre and incidence `angle` $\theta$ from the
-    normal (degrees, $0 \le \theta < 90$): $V_n = |V|\cos\theta$, $V_t = |V|\sin\theta$.
-    The other arguments as `oblique_impact_components`."""
-    _check("speed", speed, lambda v: v > 0, "> 0 m/s")
-    _check("angle", angle, lambda a: (a >= 0) & (a < 90), "in [0, 90) degrees from the normal")
-    theta = jnp.radians(jnp.asarray(angle, dtype=float))
-    s = jnp.asarray(speed, dtype=float)
-    return oblique_impact_components(s * jnp.cos(theta), s * jnp.sin(theta), friction, **kwargs)

@@ -4,7 +4,7 @@ rests on.
 Y. C. Chung and J. Y. Ooi, "Benchmark tests for verifying discrete element modelling codes at
 particle impact level", Granular Matter 13 (2011) 643–656. The set-ups are as the public codes
 that implement the suite read them (Kratos DEMApplication's `DEM3D_chung_ooi_tests`, Yade's
-test scripts, PySPH's `chung_test_*` examples); docs/oblique.md lists them and the choices.
+test scripts, PySPH's `chung_test_*` examples); docs/model.md §9 lists them and the choices.
 
 The closed forms (SI units): Hertz (tests 1–2) and the rigid-body oblique impact of a sphere
 with $I = jmR^2$ on a flat (tests 4–6; Thornton, Cummins & Cleary 2013, eqs. 14–18), and test
@@ -58,7 +58,7 @@ TESTS: dict[int, dict[str, Any]] = {
 
 
 def material(name: str) -> dict[str, float]:
-    """The suite's material `name` as keyword arguments of `jaxdem._oblique.oblique_impact`."""
+    """The suite's material `name` as keyword arguments of `jaxdem.studies.oblique_impact`."""
     if name not in MATERIALS:
         raise ValueError(f"Chung & Ooi material must be one of {tuple(MATERIALS)}, got {name!r}")
     return dict(MATERIALS[name])

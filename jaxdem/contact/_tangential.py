@@ -1,6 +1,6 @@
 r"""Tangential contact laws: Mindlin–Deresiewicz stiffness, history rules, friction caps.
 
-Sign convention (docs/oblique.md): the tangential force $F_t$ acts on the particle along the
+Sign convention (docs/model.md §9): the tangential force $F_t$ acts on the particle along the
 tangential axis $x$ (the direction of the incident tangential velocity); the slip velocity of
 the contact point is $V_c = V_t - R\omega$, with $\omega > 0$ the spin of forward rolling
 (top spin) for $V_t > 0$. A sticking contact stores $F_t$ opposite to the accumulated slip.
@@ -116,7 +116,7 @@ def normal_effective_modulus(e1: Any, nu1: Any, e2: Any, nu2: Any) -> Array:
     return 1.0 / (compliance(e1, nu1) + compliance(e2, nu2))
 
 
-def contact_radius(r_eff: Any, overlap: Any) -> Array:
+def hertz_contact_radius(r_eff: Any, overlap: Any) -> Array:
     r"""Hertz contact radius $a = (R^*\delta)^{1/2}$ (m) for $\delta > 0$, 0 otherwise."""
     d = jnp.asarray(overlap)
     pos = d > 0
@@ -177,7 +177,7 @@ def jkr_pull_off(work_of_adhesion: Any, r_eff: Any) -> Array:
     r"""JKR pull-off force $F_{po} = \tfrac32\pi wR^*$ (N), $w$ the work of adhesion (J/m²).
 
     LAMMPS writes $3\pi\gamma R$ with its cohesion parameter the surface energy $\gamma = w/2$:
-    the same force (docs/oblique.md)."""
+    the same force (docs/model.md §9)."""
     return 1.5 * math.pi * jnp.asarray(work_of_adhesion) * jnp.asarray(r_eff)
 
 

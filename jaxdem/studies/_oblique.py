@@ -1,0 +1,228 @@
+r"""The oblique impact of a sphere on a flat target, for users: `oblique_impact(speed, angle, friction)`
+and `oblique_impact_components(V_n, V_t, ...)`, their checks and their `ObliqueOutcome`.
+
+The hybrid system (modes stick, slip and free; the Hertz–Tsuji normal force, a tangential law of
+`jaxdem.contact`) and its solve by diffrax with the transitions as events are
+`jaxdem.integrate._oblique` (imported on first use: diffrax). docs/model.md §9 has the physics,
+the sign conventions and every decision.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._params import check_value, damping_from_restitution
+from ..contact import (
+    TangentialLaw,
+    effective_shear_modulus,
+    normal_effective_modulus,
+    tangential_law,
+)
+from ..integrate import SLIP, ObliqueCoefficients, ObliqueEnd, solve_oblique
+
+Array = jax.Array
+
+
+class ObliqueOutcome(NamedTuple):
+    r"""What one oblique impact returns (SI; angles in degrees; velocities after the impact).
+
+    - `normal_restitution` $e = V'_n/V_n$; `tangential_restitution` $e_t = V'_t/V_t$ of the
+      centre (NaN where $V_t = 0$: undefined).
+    - `angular_velocity` $\omega'$ (rad/s, $> 0$ forward rolling for $V_t > 0$).
+    - `contact_point_velocity_ratio` $V'_c/V_c$, $V_c = V_t - R\omega$ (NaN where $V_c = 0$).
+    - `rebound_angle` $\arctan(V'_t/V'_n)$ of the centre; `contact_rebound_angle`
+      $\arctan(V'_c/V'_n)$ of the contact point (deg).
+    - `sliding`: the contact slid from the maximum compression to the end without sticking
+      again (gross sliding in the restitution; a Mindlin contact always slips in its last
+      instants, where the cap vanishes, so that alone does not count).
+    - `normal_velocity` $V'_n$, `tangential_velocity` $V'_t$ (m/s); `contact_time` (s);
+      `max_overlap` $\delta_{max}$ (m); `max_elastic_force` $K\delta_{max}^{3/2}$ (N, the peak
+      force when undamped).
+    - energies (J): `energy_initial`, `energy_final` (kinetic, translation + rotation),
+      `energy_damping` $W_d = \int\eta_n\dot\delta^2dt$ (Tsuji, normal), `energy_friction`
+      $W_f = \int -F_tV_c\,dt$ over the contact: all the tangential work, lost, since the
+      tangential spring is unloaded when the contact ends (Coulomb sliding, the history
+      rules' non-conservation, tangential damping); `energy_slip`, the part done while
+      slipping (either part alone may be negative: energy stored while sticking is returned
+      while the shrinking cap pins the force); `energy_residual`
+      $(E_{in} - E_{out} - W_d - W_f)/E_{in}$, the integration error.
+    - `converged`: every phase ended on its event within the budgets; `n_phases`.
+    """
+
+    normal_restitution: Array
+    tangential_restitution: Array
+    angular_velocity: Array
+    contact_point_velocity_ratio: Array
+    rebound_angle: Array
+    contact_rebound_angle: Array
+    sliding: Array
+    normal_velocity: Array
+    tangential_velocity: Array
+    contact_time: Array
+    max_overlap: Array
+    max_elastic_force: Array
+    energy_initial: Array
+    energy_final: Array
+    energy_damping: Array
+    energy_friction: Array
+    energy_slip: Array
+    energy_residual: Array
+    converged: Array
+    n_phases: Array
+
+
+def _check(name: str, x: Any, test: Any, allowed: str) -> None:
+    check_value(name, x, test, allowed)
+
+
+def _damping(restitution: Any, alpha_d: Any) -> Array:
+    if restitution is not None and alpha_d is not None:
+        raise ValueError("give restitution or alpha_d, not both")
+    if restitution is not None:
+        _check("restitution", restitution, lambda e: (e > 0) & (e <= 1), "in (0, 1]")
+        return damping_from_restitution(restitution)
+    if alpha_d is None:
+        return jnp.zeros(())
+    _check("alpha_d", alpha_d, lambda a: (a >= 0) & (a < math.sqrt(5.0)), "in [0, sqrt(5))")
+    return jnp.asarray(alpha_d, dtype=float)
+
+
+def _check_material(radius, density, youngs_modulus, poisson_ratio, target_e, target_nu, j):
+    _check("radius", radius, lambda r: r > 0, "> 0 m")
+    _check("density", density, lambda r: r > 0, "> 0 kg/m^3")
+    _check("youngs_modulus", youngs_modulus, lambda e: e > 0, "> 0 Pa")
+    _check("poisson_ratio", poisson_ratio, lambda n: (n >= 0) & (n < 0.5), "in [0, 0.5)")
+    v = np.asarray(target_e, dtype=float) if not isinstance(target_e, jax.core.Tracer) else None
+    if v is not None and not np.all(v > 0):  # inf (rigid) allowed
+        raise ValueError(f"target_youngs_modulus must be > 0 Pa (inf: rigid), got {v}")
+    _check("target_poisson_ratio", target_nu, lambda n: (n >= 0) & (n < 0.5), "in [0, 0.5)")
+    _check("inertia_factor", j, lambda x: x > 0, "> 0 (0.4: solid sphere)")
+
+
+def oblique_impact_components(
+    normal_velocity: Any,
+    tangential_velocity: Any,
+    friction: Any,
+    *,
+    radius: Any,
+    density: Any,
+    youngs_modulus: Any,
+    poisson_ratio: Any,
+    target_youngs_modulus: Any = math.inf,
+    target_poisson_ratio: Any = None,
+    restitution: Any = None,
+    alpha_d: Any = None,
+    omega0: Any = 0.0,
+    inertia_factor: Any = 0.4,
+    tangential: str | TangentialLaw | None = None,
+) -> ObliqueOutcome:
+    r"""Oblique impact of a sphere on a flat target from the velocity components: normal
+    approach $V_n > 0$ and tangential $V_t$ of the centre (m/s), spin `omega0` (rad/s),
+    friction $\mu \ge 0$. Material: `radius` (m), `density` (kg/m³), `youngs_modulus` (Pa),
+    `poisson_ratio`; the target's `target_youngs_modulus` (Pa, `inf`: rigid, the default) and
+    `target_poisson_ratio` (default the particle's). Normal damping from `restitution`
+    ($0 < e \le 1$, exact for Hertz–Tsuji) or `alpha_d`; neither: elastic. `inertia_factor`
+    $j = I/(mR^2)$; `tangential`: a law name or `TangentialLaw` (`jaxdem.contact`).
+
+    jit-, vmap- and forward-mode differentiable in every numerical input; concrete inputs are
+    validated (`ValueError` naming the parameter)."""
+    law = tangential_law(tangential)
+    nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
+    _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
+    _check("tangential_velocity", tangential_velocity, lambda v: np.isfinite(v), "finite (m/s)")
+    _check("friction", friction, lambda m: m >= 0, ">= 0")
+    _check("omega0", omega0, lambda w: np.isfinite(w), "finite (rad/s)")
+    _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
+                    inertia_factor)  # fmt: skip
+    alpha = _damping(restitution, alpha_d)
+    vn = jnp.asarray(normal_velocity, dtype=float)
+    r = jnp.asarray(radius, dtype=float)
+    mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
+    e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
+    g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
+    k = (4.0 / 3.0) * e_star * jnp.sqrt(r)
+    d_star = (1.25 * mass * vn**2 / k) ** 0.4
+    mindlin, rl, ru = law.coefficients()
+    a_ref = law.reference_radius
+    dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
+    dtype = jnp.result_type(vn, d_star)
+    p = ObliqueCoefficients(
+        *(
+            jnp.asarray(x, dtype)
+            for x in (
+                7.5 * g_star / e_star,
+                alpha * math.sqrt(1.25),
+                friction,
+                inertia_factor,
+                law.damping,
+                mindlin,
+                rl,
+                ru,
+                dref,
+                jnp.asarray(tangential_velocity) / vn,
+                r * jnp.asarray(omega0) / vn,
+            )
+        )
+    )
+    end = solve_oblique(p)
+    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, k)
+
+
+def _outcome(
+    end: ObliqueEnd, p: ObliqueCoefficients, vn, vt, omega0, r, mass, d_star, k
+) -> ObliqueOutcome:
+    y = end.y
+    # The changes, added to the inputs (a contact that never slips returns them exactly).
+    u0, w0 = jnp.asarray(vt, y.dtype), r * jnp.asarray(omega0, y.dtype)
+    v_n = -y[..., 1] * vn
+    u, w = u0 + (y[..., 2] - p.u0) * vn, w0 + (y[..., 3] - p.w0) * vn
+    vc0, vc = u0 - w0, u - w
+    nan = jnp.full_like(u, jnp.nan)
+    e_in = 0.5 * (1.0 + p.u0**2 + p.j * p.w0**2)
+    e_out = 0.5 * (y[..., 1] ** 2 + y[..., 2] ** 2 + p.j * y[..., 3] ** 2)
+    unit = mass * vn**2
+    residual = (e_in - e_out - y[..., 5] - y[..., 6] - y[..., 7]) / e_in
+    sliding = (end.turn_mode == SLIP) & ~end.restuck
+    return ObliqueOutcome(
+        normal_restitution=-y[..., 1],
+        tangential_restitution=jnp.where(u0 != 0, u / jnp.where(u0 != 0, u0, 1.0), nan),
+        angular_velocity=jnp.asarray(omega0, y.dtype) + (y[..., 3] - p.w0) * vn / r,
+        contact_point_velocity_ratio=jnp.where(vc0 != 0, vc / jnp.where(vc0 != 0, vc0, 1.0), nan),
+        rebound_angle=jnp.degrees(jnp.arctan2(u, v_n)),
+        contact_rebound_angle=jnp.degrees(jnp.arctan2(vc, v_n)),
+        sliding=sliding,
+        normal_velocity=v_n,
+        tangential_velocity=u,
+        contact_time=end.t * d_star / vn,
+        max_overlap=end.d_max * d_star,
+        max_elastic_force=k * (end.d_max * d_star) ** 1.5,
+        energy_initial=e_in * unit,
+        energy_final=e_out * unit,
+        energy_damping=y[..., 5] * unit,
+        energy_friction=(y[..., 6] + y[..., 7]) * unit,
+        energy_slip=y[..., 6] * unit,
+        energy_residual=residual,
+        converged=end.done & end.ok,
+        n_phases=end.k,
+    )
+
+
+def oblique_impact(
+    speed: Any,
+    angle: Any,
+    friction: Any,
+    **kwargs: Any,
+) -> ObliqueOutcome:
+    r"""Oblique impact at `speed` $|V|$ (m/s) of the centre and incidence `angle` $\theta$ from the
+    normal (degrees, $0 \le \theta < 90$): $V_n = |V|\cos\theta$, $V_t = |V|\sin\theta$.
+    The other arguments as `oblique_impact_components`."""
+    _check("speed", speed, lambda v: v > 0, "> 0 m/s")
+    _check("angle", angle, lambda a: (a >= 0) & (a < 90), "in [0, 90) degrees from the normal")
+    theta = jnp.radians(jnp.asarray(angle, dtype=float))
+    s = jnp.asarray(speed, dtype=float)
+    return oblique_impact_components(s * jnp.cos(theta), s * jnp.sin(theta), friction, **kwargs)
