@@ -19,7 +19,15 @@ nav:
   - User guide: guide.md
   - The model: model.md
   - Architecture: architecture.md
-  - API reference: api.md
+  - API reference:
+      - api/index.md
+      - Parameters: api/parameters.md
+      - Contact laws: api/contact.md
+      - Integration: api/integrate.md
+      - Studies: api/studies.md
+      - Input and output: api/io.md
+      - Figures and the paper: api/figures.md
+      - Caches, XLA options, threads: api/runtime.md
   - Command line: cli.md
   - Benchmarks: benchmarks.md
   - Notebooks:

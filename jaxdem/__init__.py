@@ -11,7 +11,7 @@ Data flows one way (docs/architecture.md): parameters (`Params`, `limestone`) â†
 `jaxdem.paper`).
 
 Importing jaxdem changes nothing of the process; `jaxdem.configure()` opts in to the caches
-and XLA options that make a new process start warm (docs/api.md).
+and XLA options that make a new process start warm (docs/api/runtime.md).
 """
 
 from . import contact as contact
@@ -68,6 +68,7 @@ from .studies import CurveFit as CurveFit
 from .studies import DampingFit as DampingFit
 from .studies import Invalid as Invalid
 from .studies import LawComparison as LawComparison
+from .studies import ObliqueOutcome as ObliqueOutcome
 from .studies import Outcome as Outcome
 from .studies import Sensitivity as Sensitivity
 from .studies import SurfaceEnergyFit as SurfaceEnergyFit
@@ -81,6 +82,8 @@ from .studies import critical_velocity_sensitivity as critical_velocity_sensitiv
 from .studies import fit_restitution_curve as fit_restitution_curve
 from .studies import impact as impact
 from .studies import invalid_reasons as invalid_reasons
+from .studies import oblique_impact as oblique_impact
+from .studies import oblique_impact_components as oblique_impact_components
 from .studies import restitution_range as restitution_range
 from .studies import sensitivities as sensitivities
 from .studies import sticking_velocity_estimate as sticking_velocity_estimate

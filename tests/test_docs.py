@@ -13,12 +13,29 @@ import jaxdem
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+def _api() -> str:
+    return "\n".join(
+        p.read_text(encoding="utf-8") for p in sorted((ROOT / "docs" / "api").glob("*.md"))
+    )
+
+
 def test_every_public_name_is_in_the_api_reference():
-    api = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
-    listed = set(re.findall(r"^::: jaxdem\.(\w+)", api, re.M))
+    listed = set(re.findall(r"^::: jaxdem\.(\w+)$", _api(), re.M))
     missing = sorted(set(jaxdem.__all__) - listed)
-    assert not missing, f"add to docs/api.md: {missing}"
+    assert not missing, f"add to a page of docs/api/: {missing}"
     assert not listed - set(jaxdem.__all__), sorted(listed - set(jaxdem.__all__))
+
+
+def test_every_name_the_api_reference_lists_imports():
+    """Each `::: jaxdem.a.b` of docs/api/ is a module or a name that exists (a test imports them)."""
+    import importlib
+
+    for path in re.findall(r"^::: (jaxdem[\w.]*)", _api(), re.M):
+        try:
+            importlib.import_module(path)
+        except ModuleNotFoundError:
+            module, _, name = path.rpartition(".")
+            assert hasattr(importlib.import_module(module), name), path
 
 
 def test_every_notebook_is_a_page():
