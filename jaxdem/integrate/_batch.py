@@ -116,57 +116,52 @@ class _Lanes:
     def ordinary(self, k: _Carry, r_new, dt, args) -> _StepEnd:
         return _ordinary_end(self.system, k, r_new, dt, args)
 
-    def finish(self, k: _Carry, end: _StepEnd, advance, args) -> _Carry:
-        q = k.q + end.dq
+    def commit(self, k: _Carry, end: _StepEnd, args) -> _Carry:
+        """The carry after a step that ended at `end`: its status there, one step more."""
         x_out, v_out = end.r[0], end.r[1] / end.dt
         status = self.status_in(end.phase, x_out, v_out, end.memory, args)
-        new = _Carry(
+        return _Carry(
             end.t_phase, end.tau, end.r, end.dt, end.dt_base, end.phase, end.memory,
-            status, k.n + 1, q, (),
+            status, k.n + 1, k.q + end.dq, (),
         )  # fmt: skip
-        return jax.tree.map(lambda a, b: jnp.where(advance, a, b), new, k)
 
     def running(self, k: _Carry):
         return (k.status == RUNNING) & (k.n < self.options.max_steps)
 
-    def step(self, k: _Carry, args) -> _Carry:
-        """One iteration: every lane's cheap step, the flagged lanes landed (up to `capacity`;
-        the rest take the same step again next iteration), the landing skipped where no lane
-        is flagged."""
+    def ordinary_step(self, k: _Carry, args) -> tuple[_Carry, Array]:
+        """A lane's iteration without landing, as one function (so that XLA fuses the step,
+        the screen and the status): the step committed where it crossed nothing, the lane
+        left as it was where it is flagged (or not running), and the flag."""
         active = self.running(k)
-        r, dt, r_new, g, g_new, flag = self.map(self.cheap)(k, args)
+        _, dt, r_new, _, _, flag = self.cheap(k, args)
         flag = flag & active
-        ends = self.map(self.ordinary)(k, r_new, dt, args)
+        new = self.commit(k, self.ordinary(k, r_new, dt, args), args)
+        advance = active & ~flag
+        return jax.tree.map(lambda a, b: jnp.where(advance, a, b), new, k), flag
+
+    def landed_step(self, k: _Carry, args) -> _Carry:
+        """A flagged lane's step again (from its state before it), landed and committed."""
+        r, dt, r_new, g, g_new, _ = self.cheap(k, args)
+        return self.commit(k, self.landed(k, r, dt, r_new, g, g_new, args), args)
+
+    def step(self, k: _Carry, args) -> _Carry:
+        """One iteration: every lane's ordinary step, then, only where a lane is flagged
+        (`lax.cond`), up to `capacity` flagged lanes gathered, landed and scattered back; the
+        rest take the same step again next iteration."""
+        k, flag = self.map(self.ordinary_step)(k, args)
         n_lanes = self.n_lanes
-        if self.capacity < n_lanes:
-            # The flagged lanes landed this iteration (the rest wait for the next one): found
-            # once, outside the cond (a cumulative sum over the lanes, which XLA does not share
-            # between the cond's branch and the code after it).
-            idx = jnp.nonzero(flag, size=self.capacity, fill_value=n_lanes)[0]
 
-            def with_landing(ends):
+        def with_landing(k):
+            if self.capacity < n_lanes:
+                idx = jnp.nonzero(flag, size=self.capacity, fill_value=n_lanes)[0]
                 safe = jnp.minimum(idx, n_lanes - 1)
-                sub = self.map(self.landed)(
-                    _take(k, safe), r[safe], dt[safe], r_new[safe], g[safe], g_new[safe],
-                    _take(args, safe),
-                )  # fmt: skip
-                return jax.tree.map(
-                    lambda all_, part: all_.at[idx].set(part, mode="drop"), ends, sub
-                )
-
-            served = jnp.zeros((n_lanes,), bool).at[idx].set(True, mode="drop")
-            advance = active & (~flag | served)
-        else:
+                sub = self.map(self.landed_step)(_take(k, safe), _take(args, safe))
+                return jax.tree.map(lambda all_, part: all_.at[idx].set(part, mode="drop"), k, sub)
             # Room for every lane (one lane alone): land the flagged ones in place, no gather.
+            sub = self.map(self.landed_step)(k, args)
+            return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), k, sub)
 
-            def with_landing(ends):
-                sub = self.map(self.landed)(k, r, dt, r_new, g, g_new, args)
-                return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), ends, sub)
-
-            advance = active
-
-        ends = lax.cond(jnp.any(flag), with_landing, lambda e: e, ends)
-        return self.map(self.finish)(k, ends, advance, args)
+        return lax.cond(jnp.any(flag), with_landing, lambda k: k, k)
 
     def end_of(self, k: _Carry, args) -> GearSolution:
         """A lane's solution: its status, its state where the stop guard crossed (if it did
