@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -180,6 +181,7 @@ def test_stuck_before_turning_the_overlap_bound_holds_and_tightens_with_damping(
         "dmt": (dmt, lambda d: max(d, 0) ** 1.5 - f_a, lambda d: max(d, 0) ** 0.25),
     }
     for name, (model, force, g) in laws.items():
+        extent = jax.jit(model.extent)  # one program for the 24 calls (op by op is slow)
         for alpha in (0.5, 2.3, 40.0, 1e3):
             for speed in (0.3, 3.0, 30.0):
                 if name == "jkr":
@@ -190,8 +192,8 @@ def test_stuck_before_turning_the_overlap_bound_holds_and_tightens_with_damping(
                     phase = 1
                 zero = jnp.zeros(())
                 args = (phase, zero, jnp.asarray(speed), zero, coeffs, jnp.asarray(True))
-                bound = float(model.extent(*args))
-                undamped = float(model.extent(*args[:4], coeffs._replace(alpha_d=zero), args[5]))
+                bound = float(extent(*args))
+                undamped = float(extent(*args[:4], coeffs._replace(alpha_d=zero), args[5]))
                 truth = _turning_point(force, lambda d, a=alpha, g=g: a * g(d), speed)
                 assert truth * (1 - 1e-7) <= bound <= undamped * (1 + 1e-12), (name, alpha, speed)
                 if alpha >= 40:
