@@ -77,14 +77,16 @@ def test_invalid_inputs_under_jit_give_nan_and_nan_derivatives():
     def e(alpha, v0):
         return outcome(alpha, v0).restitution
 
+    grads = jax.jit(jax.grad(e, (0, 1)))  # one program for every input below
+
     for alpha, v0 in [(-1.0, 1.0), (0.2, -1.0), (np.nan, 1.0), (0.2, np.inf)]:
         out = outcome(alpha, v0)
         assert np.isnan(float(out.restitution)) and np.isnan(float(out.max_overlap))
         assert not bool(out.valid) and int(out.invalid) & Invalid.INPUT
         assert int(out.status) == jaxdem.UNDECIDED
-        assert all(np.isnan(g) for g in jax.grad(e, (0, 1))(alpha, v0))
+        assert all(np.isnan(g) for g in grads(alpha, v0))
     # ... and the lanes in range keep their values and derivatives.
-    good = jax.grad(e)(0.2, 1.0)
+    good = grads(0.2, 1.0)[0]
     assert np.isfinite(float(good)) and float(good) < 0
     batch = jax.vmap(outcome)(jnp.array([0.2, -1.0]), jnp.array([1.0, 1.0]))
     assert float(batch.restitution[0]) == pytest.approx(float(e(0.2, 1.0)), rel=1e-12)
