@@ -4,6 +4,9 @@ For each model (elastic, elastic-plastic; float64; limestone at R_eff 0.3 um, al
 v0 log-spaced 0.1-5 m/s) and batch size:
 
 - direct: `jaxdem.impact(p, v)` on a concrete batch (host threads where it splits);
+- direct (1 thread): the same call from a worker thread, where jaxdem runs a batch in one
+  call on one core: the baseline of `jit(vmap)` at the same thread count (a program inside a
+  user's `jit` is one XLA computation, which XLA:CPU runs on one core);
 - jit: `jax.jit(lambda v: impact(p, v))`, the batch inside the user's program;
 - jit(vmap): `jax.jit(jax.vmap(lambda v: impact(p, v)))`, the idiom of the design;
 - grad(alpha_d), grad(Params): `jax.grad` of the batch's summed restitution, against `jit`
@@ -21,6 +24,7 @@ each figure is the median of the rounds.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import statistics
 import time
 
@@ -47,8 +51,12 @@ def paths(jaxdem, model: str, n: int, dtype):
         return p._replace(alpha_d=a)
 
     forward = jax.jit(lambda v: jaxdem.impact(p, v, model).restitution)
+    worker = concurrent.futures.ThreadPoolExecutor(1)
     out = {
         "direct": lambda: jaxdem.impact(p, np.asarray(v), model).restitution,
+        "direct (1 thread)": lambda: worker.submit(
+            lambda: jax.block_until_ready(jaxdem.impact(p, np.asarray(v), model).restitution)
+        ).result(),
         "jit": lambda: forward(v),
         "jit(vmap)": (lambda f: lambda: f(v))(
             jax.jit(jax.vmap(lambda vi: jaxdem.impact(p, vi, model).restitution))
@@ -94,7 +102,7 @@ def main() -> None:
                 if k.startswith("one"):
                     base = med["one"]
                     print(f"  {k:14s} {t * 1e3:9.3f} ms   {t / base:6.2f}x one impact")
-                elif k in ("direct", "jit", "jit(vmap)"):
+                elif k in ("direct", "direct (1 thread)", "jit", "jit(vmap)"):
                     print(
                         f"  {k:14s} {t * 1e3:9.1f} ms   {n / t:9.0f} impacts/s   "
                         f"{med['direct'] / t if 'direct' in med else float('nan'):5.2f}x direct"

@@ -21,7 +21,13 @@ sys.path.insert(0, str(HERE))
 
 #: (path, its baseline, the target ratio, "≥" or "≤", what it says)
 TARGETS = [
-    ("jit(vmap)", "direct", 0.8, ">=", "`jit(vmap(impact))` against `impact(p, v)`"),
+    (
+        "jit(vmap)",
+        "direct (1 thread)",
+        0.8,
+        ">=",
+        "`jit(vmap(impact))` against `impact(p, v)`, one thread each",
+    ),
     ("grad(alpha_d)", "jit", 4.0, "<=", "`grad` of the summed restitution w.r.t. α_d / forward"),
     ("grad(Params)", "jit", 12.0, "<=", "`grad` w.r.t. all of `Params` / forward"),
     ("jvp(alpha_d)", "jit", 3.0, "<=", "`jvp` in one direction / forward"),
@@ -54,12 +60,18 @@ def transform_table(sizes, rounds) -> str:
             + " |"
         )
     speeds = " · ".join(
-        f"{m} {n}: direct {n / med[(m, n)]['direct']:.0f}/s, jit(vmap) "
+        f"{m} {n}: direct {n / med[(m, n)]['direct']:.0f}/s (one thread "
+        f"{n / med[(m, n)]['direct (1 thread)']:.0f}/s), jit(vmap) "
         f"{n / med[(m, n)]['jit(vmap)']:.0f}/s"
         for m, n in cols
     )
     command = f"`python scripts/benchmarks/bench_transforms.py --sizes {','.join(map(str, sizes))}`"
-    return "\n".join(lines) + f"\n\nImpacts per second: {speeds}. Command: {command}.\n"
+    return (
+        "\n".join(lines)
+        + f"\n\nImpacts per second: {speeds}. The direct call splits a large batch over the cores"
+        " (host threads); a program inside a user's `jit` is one XLA computation, on one core, so"
+        f" the target compares both at one thread, as the issue sets it. Command: {command}.\n"
+    )
 
 
 def floor_table(rounds) -> str:
