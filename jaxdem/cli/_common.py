@@ -16,6 +16,9 @@ from .._params import PARAM_NAMES, UNITS
 
 EXIT_USAGE = 2
 
+#: The contact model of a normal impact when `--model` is not given.
+DEFAULT_MODEL = "elastic-plastic"
+
 
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage dump) that reads `-2.64e-9` as a number."""
@@ -48,7 +51,8 @@ _FLAGS = {
     "kappa_a": "elastic-plastic area coefficient kappa_A",
     "alpha_d": "Tsuji damping factor alpha_d",
     "surface_energy": "work of adhesion w of JKR, DMT, Thornton-Ning (LAMMPS' cohesion is w/2)",
-    "target_youngs_modulus": "Young's modulus E2 of the target (default: the particle's)",
+    "target_youngs_modulus": "Young's modulus E2 of the target (default: the particle's; inf: a "
+    "rigid target, taken by the oblique impact only so far)",
     "target_poisson_ratio": "Poisson ratio nu2 of the target (default: the particle's)",
 }
 
@@ -205,13 +209,16 @@ class writing:
         return False
 
 
-def quantity(unit: str):
+def quantity(unit: str, allow_inf: bool = False):
     """An argparse type: a number (SI) or a quantity with a unit, e.g. `"2 m/min"`, converted
-    to `unit` by pint (`jaxdem.io._units`); a wrong dimension is refused naming both units."""
+    to `unit` by pint (`jaxdem.io._units`); a wrong dimension is refused naming both units.
+    `allow_inf`: `inf` is also read (a rigid target's Young's modulus)."""
 
     def parse(text: str) -> float:
         from ..io import to_si
 
+        if allow_inf and text.strip().lower() in ("inf", "+inf", "infinity"):
+            return math.inf
         try:
             return to_si(text, unit)
         except ValueError as err:
@@ -237,10 +244,14 @@ def range_spec(unit: str):
     return parse
 
 
-def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = True) -> None:
+def add_model_arguments(
+    parser: argparse.ArgumentParser, model_flags: bool = True, oblique: bool = False
+) -> None:
     """The material, parameter and model flags shared by the subcommands (SI units); without
     `model_flags`, no `--model` and no model options (a command that takes every law with its
-    defaults, `compare`, then refuses them instead of ignoring them)."""
+    defaults, `compare`, then refuses them instead of ignoring them). `oblique`: the command
+    also runs oblique impacts, whose default law is `elastic` (`--model` then defaults to
+    None, read as elastic-plastic for a normal impact by `contact_model`)."""
     parser.add_argument(
         "--material",
         default="limestone",
@@ -251,7 +262,7 @@ def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = Tru
     for name in PARAM_NAMES:
         parser.add_argument(
             f"--{name.replace('_', '-')}",
-            type=quantity(UNITS[name]),
+            type=quantity(UNITS[name], allow_inf=name == "target_youngs_modulus"),
             default=None,
             metavar="X",
             help=f"{_FLAGS[name]} ({UNITS[name]})",
@@ -264,7 +275,7 @@ def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = Tru
     )
 
     if model_flags:
-        _add_model_flags(parser)
+        _add_model_flags(parser, oblique)
     parser.add_argument(
         "--steps-per-contact",
         type=int,
@@ -276,14 +287,15 @@ def add_model_arguments(parser: argparse.ArgumentParser, model_flags: bool = Tru
     )
 
 
-def _add_model_flags(parser: argparse.ArgumentParser) -> None:
+def _add_model_flags(parser: argparse.ArgumentParser, oblique: bool = False) -> None:
     from ..contact import model_names
 
     parser.add_argument(
         "--model",
         choices=list(model_names()),
-        default="elastic-plastic",
-        help="contact model (default elastic-plastic)",
+        default=None if oblique else DEFAULT_MODEL,
+        help=f"contact model (default {DEFAULT_MODEL}"
+        + ("; elastic for an oblique impact, without adhesion)" if oblique else ")"),
     )
     parser.add_argument(
         "--yield-law",
@@ -312,11 +324,21 @@ def _add_model_flags(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def params_from_args(args: argparse.Namespace):
-    """The `Params` of the preset with every flag given on the command line overriding it."""
+def params_from_args(args: argparse.Namespace, rigid_target: bool = False):
+    """The `Params` of the preset with every flag given on the command line overriding it.
+
+    `--target-youngs-modulus inf` (a rigid target) is refused unless `rigid_target` (the
+    oblique impact, which takes it beside the `Params`: these keep the preset's target then)."""
     from ..io import load_material
 
-    overrides = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n) is not None}
+    overrides = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n, None) is not None}
+    if math.isinf(overrides.get("target_youngs_modulus", 0.0)):
+        if not rigid_target:
+            raise UserError(
+                "--target-youngs-modulus inf (a rigid target) is taken by the oblique impact "
+                "only so far (--angle, --friction); the normal contact laws need a finite E2"
+            )
+        del overrides["target_youngs_modulus"]
     return load_material(getattr(args, "material", "limestone"), **overrides)
 
 
@@ -331,7 +353,7 @@ def contact_model(args: argparse.Namespace):
         tail=getattr(args, "vdw_tail", None),
     )
     try:
-        return make_model(args.model, **options)
+        return make_model(args.model or DEFAULT_MODEL, **options)
     except ValueError as err:
         flag = {"tail": "vdw-tail"}
         flags = [
@@ -400,6 +422,7 @@ _REASON_TEXT = {
     "energy": "the energy balance does not close (energy_residual)",
     "conditioning": "the attraction amplifies the integration error into e, docs/model.md §4",
     "undecided": "undecided within max_steps",
+    "unconverged": "the oblique solve did not converge (a phase missed its event or its budget)",
     "input": "an input out of range",
 }
 

@@ -31,6 +31,13 @@ from ._common import (
 )
 from ._compare import add_compare
 from ._fit import add_fit
+from ._oblique import (
+    MAPPING,
+    add_oblique_arguments,
+    is_oblique,
+    restitution_damping,
+    run_oblique_impact,
+)
 from ._reproduce import add_reproduce
 from ._sweep import add_sweep
 from ._vcs import add_vcs
@@ -42,22 +49,28 @@ from ._vcs import add_vcs
 def _add_impact(sub) -> None:
     p = sub.add_parser(
         "impact",
-        help="simulate one normal impact",
-        description="Simulate one normal impact of two adhesive particles.",
+        help="simulate one normal or oblique impact",
+        description="Simulate one normal impact of two adhesive particles (any contact law), "
+        "or, with --angle/--friction/--omega0, one oblique impact of a sphere on a flat target "
+        "(Hertz-Tsuji normal law, a tangential law, spin).",
+        epilog=MAPPING,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "--v0",
         type=quantity("m/s"),
         required=True,
         metavar="V",
-        help="impact velocity at the edge of the attraction range (m/s, > 0)",
+        help="impact velocity at the edge of the attraction range (m/s, > 0); of an oblique "
+        "impact, the speed of the centre",
     )
-    add_model_arguments(p)
+    add_model_arguments(p, oblique=True)
+    add_oblique_arguments(p)
     p.add_argument(
         "--solver",
         choices=["gear", "diffrax"],
-        default="gear",
-        help="integrator: gear (default) or the independent diffrax reference",
+        default=None,
+        help="integrator of a normal impact: gear (default) or the independent diffrax reference",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
     p.add_argument(
@@ -75,12 +88,16 @@ def _run_impact(args: argparse.Namespace) -> int:
 
     from ..studies import OUTCOME_FIELDS, STATUS_NAMES, impact, invalid_reasons
 
+    if is_oblique(args):
+        return run_oblique_impact(args)
     params = params_from_args(args)
     # The contact model built once, from the flags: `impact` takes it as it is (and checks
     # v0, the one check of it), the note on Tabor's parameter reads it.
     model = contact_model(args)
+    params = restitution_damping(args, model, params)  # alpha_d from --restitution, if given
     options = model_options(args, model=model)
     check_plot(args.plot, args.overwrite)
+    args.solver = args.solver or "gear"
     options["solver"] = args.solver
     steps = options["steps_per_contact"]
     trajectory = args.plot is not None

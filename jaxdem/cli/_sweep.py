@@ -1,12 +1,15 @@
 """The `jaxdem sweep` subcommand (an edge: imports the core, never the reverse).
 
 `jaxdem sweep --v0-range 1e-3:10:64 --r-eff-range 0.1e-6:1e-6:32 --out table.csv` writes one
-row per impact of the outer product of the ranges. Bad input: one line on stderr, exit status 2.
+row per impact of the outer product of the ranges; with `--angle-range 0:85:18 --friction 0.3`
+(or `--angle`), one row per oblique impact over the angles (and `--v0-range`), one vmapped solve
+(`_oblique` maps the flags). Bad input: one line on stderr, exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from .._params import PARAM_NAMES
@@ -32,6 +35,16 @@ from ._grids import (
     _extension_is,
     _remove_checkpoint,
     checkpoint_folder,
+)
+from ._oblique import (
+    MAX_OBLIQUE_IMPACTS,
+    add_oblique_arguments,
+    check_angles,
+    is_oblique,
+    oblique_setup,
+    pair_note,
+    restitution_damping,
+    validity,
 )
 
 
@@ -118,14 +131,18 @@ def add_sweep(sub) -> None:
         description=(
             "Simulate every impact of the outer product of the given ranges (vmapped, chunked, "
             "sharded over the available devices) and write one row per impact with all its "
-            "parameters and its outcome."
+            "parameters and its outcome. With --angle-range (or --angle) and --friction: oblique "
+            "impacts over the angles and --v0-range, one vmapped solve, the flags mapped as "
+            "`jaxdem impact --help` says, one row per impact with every ObliqueOutcome field "
+            "(.csv, .json or .npz)."
         ),
     )
     p.add_argument(
         "--v0", type=quantity("m/s"), default=None, metavar="V", help="one impact velocity (m/s)"
     )
     _add_range_arguments(p, ("v0", *PARAM_NAMES))
-    add_model_arguments(p)
+    add_model_arguments(p, oblique=True)
+    add_oblique_arguments(p, sweep=True)
     _add_common(p)
     p.add_argument(
         "--out",
@@ -160,6 +177,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
             "--out F.zarr is written chunk by chunk while the sweep runs and takes no other "
             "--out; convert it afterwards (xarray.open_zarr(F).to_netcdf(G), ...)"
         )
+    if is_oblique(args):
+        return run_oblique_sweep(args)
     axes = _axes(args, ("v0", *PARAM_NAMES))
     if "v0" not in axes:
         if args.v0 is None:
@@ -185,6 +204,7 @@ def _sweep_and_write(args: argparse.Namespace, axes: dict[str, Any], stream: lis
 
     base = params_from_args(args)
     model = contact_model(args)  # built once: the sweep takes it as it is
+    base = restitution_damping(args, model, base)  # alpha_d from --restitution, if given
     options = model_options(args, model=model)
     common = dict(
         adhesion_scaling=args.adhesion_scaling,
@@ -231,3 +251,122 @@ def _sweep_and_write(args: argparse.Namespace, axes: dict[str, Any], stream: lis
             kind = "dataset" if _extension_is(path, (".nc", ".zarr")) else "table"
             print(f"  {kind:<7} {path}")
     return 0
+
+
+# ----------------------------------------------------------------------------------------------
+# jaxdem sweep --angle-range ...
+
+
+def _oblique_axes(args: argparse.Namespace) -> dict[str, Any]:
+    """The axes of an oblique sweep, `v0` and `angle` (a range or one value each), sized and
+    checked before any is made; every other range flag is refused."""
+    import numpy as np
+
+    from .._params import PARAM_NAMES
+
+    for name in PARAM_NAMES:
+        if getattr(args, f"{name}_range", None) is not None:
+            flag = name.replace("_", "-")
+            raise UserError(
+                f"--{flag}-range: the oblique sweep takes --v0-range and --angle-range so far "
+                f"(give --{flag} as one value)"
+            )
+    axes = {}
+    for name, default in (("v0", None), ("angle", 0.0)):
+        values, one = getattr(args, f"{name}_range"), getattr(args, name)
+        if values is not None and one is not None:
+            raise UserError(f"give --{name} or --{name}-range, not both")
+        if values is None and one is None and default is None:
+            raise UserError("give --v0 or --v0-range")
+        axes[name] = values if values is not None else np.array([default if one is None else one])
+    n = math.prod(len(v) for v in axes.values())
+    if n > MAX_OBLIQUE_IMPACTS:
+        raise UserError(
+            f"an oblique sweep of {n} impacts: at most {MAX_OBLIQUE_IMPACTS} run as one vmapped "
+            "solve so far; split it into smaller sweeps"
+        )
+    axes = {k: np.asarray(v, dtype=float) for k, v in axes.items()}
+    check_angles("--angle-range" if args.angle_range is not None else "--angle", axes["angle"])
+    if not np.all(axes["v0"] > 0):
+        raise UserError(f"--v0 must be > 0 m/s, got {float(axes['v0'].min()):g}")
+    return axes
+
+
+def run_oblique_sweep(args: argparse.Namespace) -> int:
+    """`jaxdem sweep` with the oblique flags: the outer product of `v0` and `angle` as one
+    vmapped `oblique_impact`, one row per impact (.csv, .json or .npz), outputs checked and
+    locked as every sweep's."""
+    import contextlib
+
+    for path in args.out:
+        if not path.lower().rstrip("/").endswith((".csv", ".json", ".npz")):
+            raise UserError(
+                f"--out: the oblique sweep writes .csv, .json or .npz so far, got {path!r}"
+            )
+    axes = _oblique_axes(args)
+    params, kwargs, settings = oblique_setup(args)
+    with contextlib.ExitStack() as locks:
+        claim_outputs(args.command, [("--out", p) for p in args.out], args.overwrite, locks)
+        table, counts, worst, reasons = _oblique_table(args, axes, params, kwargs, settings)
+        for path in args.out:
+            with writing("--out", path):
+                table.write(path, overwrite=args.overwrite)
+    if counts["invalid"]:
+        warn_invalid(args.command, counts["invalid"], counts["n_impacts"], worst, reasons)
+    return _summarise(args, axes, counts, settings)
+
+
+def _oblique_table(args, axes, params, kwargs, settings):
+    """The sweep's `SweepTable` (inputs, `status`, `valid`, every `ObliqueOutcome` field) and
+    its counts."""
+    import numpy as np
+
+    from .._params import PARAM_NAMES
+    from ..io import SweepTable, grid
+    from ..studies import DETACHED, UNDECIDED, oblique_impact
+
+    cols = grid(**axes)
+    pair_note(args.command, params)
+    out = oblique_impact(cols["v0"], cols["angle"], args.friction, **kwargs)
+    out = type(out)(*(np.asarray(x) for x in out))
+    n = len(cols["v0"])
+    valid, reasons = validity(out, kwargs["radius"])
+    columns = {name: np.full(n, float(getattr(params, name))) for name in PARAM_NAMES}
+    columns["target_youngs_modulus"] = np.full(n, kwargs["target_youngs_modulus"])
+    columns |= {"v0": cols["v0"], "angle": cols["angle"], "friction": np.full(n, args.friction)}
+    columns["omega0"] = np.full(n, float(kwargs["omega0"]))
+    columns["status"] = np.where(out.converged, int(DETACHED), int(UNDECIDED))
+    columns["valid"] = valid
+    columns |= {name: np.broadcast_to(x, (n,)) for name, x in zip(out._fields, out, strict=True)}
+    meta = {k: v for k, v in settings.items() if k not in ("sphere_radius", "sphere_mass")}
+    counts = {
+        "n_impacts": n,
+        "sliding": int(np.sum(out.sliding)),
+        "unconverged": int(np.sum(~out.converged)),
+        "invalid": int(np.sum(~valid)),
+    }
+    ratio = out.max_overlap / kwargs["radius"]
+    worst = float(np.max(np.where(valid, 0.0, np.nan_to_num(ratio)))) if counts["invalid"] else 0.0
+    names = tuple(k for k, flag in reasons.items() if np.any(flag))
+    return SweepTable(columns, meta), counts, worst, names
+
+
+def _summarise(args, axes, counts, settings) -> int:
+    summary = {
+        **counts,
+        "files": list(args.out),
+        "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
+        "friction": args.friction,
+        **settings,
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(
+            f"{counts['n_impacts']} oblique impacts ({settings['normal_law']}, "
+            f"{settings['tangential_model']}, mu = {args.friction:g}): {counts['sliding']} "
+            f"sliding; {counts['unconverged']} unconverged; {counts['invalid']} invalid"
+        )
+        for path in args.out:
+            print(f"  table   {path}")
+    return 0 if counts["unconverged"] == 0 else 1

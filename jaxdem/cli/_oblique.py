@@ -1,0 +1,421 @@
+r"""The oblique impact on the command line: `jaxdem impact --angle DEG --friction MU` and
+`jaxdem sweep --angle-range A:B:N --friction MU` (an edge module: it imports the core lazily;
+`_main` and `_sweep` call it, it calls neither).
+
+The flags map onto `jaxdem.studies.oblique_impact` (a sphere on a flat target, docs/model.md §9)
+as `MAPPING` says (printed in the epilog of `jaxdem impact --help`, hence in the command-line
+reference of the docs): the binary contact of the material flags becomes the equivalent sphere
+on a flat, radius $R^{eff}$ and mass $m^{eff}$, so that the normal motion is the head-on
+impact's for the same flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+from ._common import (
+    UserError,
+    _float,
+    json_number,
+    params_dict,
+    params_from_args,
+    quantity,
+    range_spec,
+)
+
+#: How the flags become `oblique_impact`'s arguments (the epilog of `jaxdem impact --help`).
+MAPPING = """\
+oblique impact (--angle, --friction, --omega0 or --tangential-model given): a sphere on a flat
+target (docs/model.md section 9), solved by diffrax with stick/slip as events. The flags map
+onto jaxdem.studies.oblique_impact as:
+  --v0                   the speed |V| of the centre: V_n = |V| cos(angle), V_t = |V| sin(angle)
+  --angle                incidence angle from the normal, degrees (or "0.3 rad"), in [0, 90)
+  --friction             Coulomb friction coefficient mu (>= 0), required
+  --omega0               spin before the impact (rad/s, > 0: top spin for V_t > 0), default 0
+  --r-eff                radius R of the sphere
+  --density, --mass-factor
+                         density = mass_factor * density: the sphere's mass is m_eff, so the
+                         normal motion is the head-on impact's; with mass_factor != 1 (a pair,
+                         the presets' case) the results are the pair's relative motion, and
+                         omega0 and angular_velocity are (R1 w1 + R2 w2)/R_eff (--mass-factor 1:
+                         one sphere on a wall); moment of inertia 0.4 m R^2 (solid sphere)
+  --youngs-modulus, --poisson-ratio
+                         the sphere's E and nu
+  --target-youngs-modulus, --target-poisson-ratio
+                         the target's (default: the particle's, as for a normal impact;
+                         --target-youngs-modulus inf: a rigid target, the suite's planes)
+  --restitution E        alpha_d from the exact inverse for Hertz-Tsuji (damping_from_restitution),
+                         else --alpha-d (or the material's alpha_d)
+  --tangential-model     mindlin-rescaled (default), mindlin-total or linear-history
+  --model                the normal law: Hertz + Tsuji without adhesion only so far: elastic
+                         (the default here) with --adhesion-force 0, or dmt with
+                         --surface-energy 0; an adhesive contact or a plastic law is refused
+The JSON holds every ObliqueOutcome field (normal_restitution, tangential_restitution,
+angular_velocity, contact_point_velocity_ratio, rebound_angle, sliding, contact_time,
+max_overlap, energies, energy_residual, converged, ...) and valid/invalid; an unconverged solve
+is valid = false (reason unconverged) and exits with status 1.
+"""
+
+#: The normal laws whose non-adhesive limit is Hertz + Tsuji, and the parameter that makes
+#: each adhesive (its flag, and a test that it is: `F_h0 < 0`, `w > 0`).
+HERTZ_TSUJI_LAWS = {"elastic": "adhesion_force", "dmt": "surface_energy"}
+_ADHESION = {
+    "elastic": "adhesion_force",
+    "elastic-plastic": "adhesion_force",
+    "jkr": "surface_energy",
+    "dmt": "surface_energy",
+    "thornton-ning": "surface_energy",
+}
+#: The largest oblique sweep: one vmapped solve holds all of it.
+MAX_OBLIQUE_IMPACTS = 65536
+INERTIA_FACTOR = 0.4
+
+
+def add_oblique_arguments(parser: argparse.ArgumentParser, sweep: bool = False) -> None:
+    """`--angle`, `--friction`, `--omega0`, `--restitution`, `--tangential-model` (and, for
+    `sweep`, `--angle-range`)."""
+    from ..contact import TANGENTIAL_LAWS
+
+    parser.add_argument(
+        "--angle",
+        type=quantity("deg"),
+        default=None,
+        metavar="DEG",
+        help="oblique impact: incidence angle from the normal (degrees, or a quantity such as "
+        "'0.3 rad'), in [0, 90); needs --friction",
+    )
+    if sweep:
+        parser.add_argument(
+            "--angle-range",
+            type=_angle_range,
+            default=None,
+            metavar="SPEC",
+            help="oblique sweep: angles (degrees): A:B:N (N linearly spaced angles; "
+            "A:B:N:log log-spaced) or a list x1,x2,...",
+        )
+    parser.add_argument(
+        "--friction",
+        type=_float,
+        default=None,
+        metavar="MU",
+        help="oblique impact: Coulomb friction coefficient mu (>= 0)",
+    )
+    parser.add_argument(
+        "--omega0",
+        type=quantity("rad/s"),
+        default=None,
+        metavar="W",
+        help="oblique impact: spin before the impact (rad/s, default 0)",
+    )
+    parser.add_argument(
+        "--restitution",
+        type=_float,
+        default=None,
+        metavar="E",
+        help="set alpha_d from the exact inverse for a non-adhesive Hertz-Tsuji contact, "
+        "e in (0, 1] (refused where the contact is adhesive or plastic)",
+    )
+    parser.add_argument(
+        "--tangential-model",
+        choices=list(TANGENTIAL_LAWS),
+        default=None,
+        help="oblique impact: the tangential law (default mindlin-rescaled)",
+    )
+
+
+def _angle_range(text: str):
+    """An angle grid (degrees): `A:B:N` is linear, unlike the other ranges (an angle range
+    starts at 0 more often than not)."""
+    if text.count(":") == 2:
+        text += ":lin"
+    return range_spec("deg")(text)
+
+
+def is_oblique(args: argparse.Namespace) -> bool:
+    """Whether the flags ask for an oblique impact."""
+    names = ("angle", "angle_range", "friction", "omega0", "tangential_model")
+    return any(getattr(args, n, None) is not None for n in names)
+
+
+# ----------------------------------------------------------------------------------------------
+# Checks (before any computation) and the mapping onto oblique_impact.
+
+
+def _adhesion(model_name: str, params) -> str:
+    """Why `params` make the `model_name` contact adhesive (`F_h0 < 0`, `w > 0`), else ''."""
+    names = [_ADHESION[model_name]] if model_name in _ADHESION else list(set(_ADHESION.values()))
+    for name in names:
+        value = float(getattr(params, name))
+        if (name == "adhesion_force" and value < 0) or (name == "surface_energy" and value > 0):
+            sign = "< 0" if name == "adhesion_force" else "> 0"
+            flag = "--" + name.replace("_", "-")
+            return f"{name} = {value:g} {sign}: give {flag} 0"
+    return ""
+
+
+def hertz_tsuji_problem(model, params) -> str:
+    """Why the normal law of `model` with `params` is not the non-adhesive Hertz–Tsuji law, or
+    ''."""
+    if model.name not in HERTZ_TSUJI_LAWS:
+        what = {"jkr": "always adhesive", "elastic-plastic": "plastic", "thornton-ning": "plastic"}
+        kind = what.get(model.name, "not the Hertz-Tsuji law")
+        return f"--model {model.name} is {kind}: use --model elastic or dmt"
+    adhesive = _adhesion(model.name, params)
+    return f"the contact is adhesive ({adhesive})" if adhesive else ""
+
+
+def restitution_damping(args: argparse.Namespace, model, params):
+    """`params` with `alpha_d` from `--restitution` (the exact inverse for Hertz–Tsuji,
+    `damping_from_restitution`), refused where the law is adhesive or plastic; `params` as
+    they are without the flag."""
+    if args.restitution is None:
+        return params
+    _check_restitution(args)
+    problem = hertz_tsuji_problem(model, params)
+    if problem:
+        raise UserError(
+            f"--restitution {args.restitution:g}: the exact inverse holds for the non-adhesive "
+            f"Hertz-Tsuji law only, and {problem} (or fit alpha_d with `jaxdem calibrate "
+            "--target-restitution E`)"
+        )
+    from .._params import damping_from_restitution
+
+    return params._replace(alpha_d=float(damping_from_restitution(args.restitution)))
+
+
+def _check_restitution(args: argparse.Namespace) -> None:
+    e = args.restitution
+    if not (math.isfinite(e) and 0 < e <= 1):
+        raise UserError(f"--restitution must be in (0, 1], got {e:g}")
+    if args.alpha_d is not None:
+        raise UserError("give --restitution or --alpha-d, not both")
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    """The oblique flags' own checks, and the flags the oblique path does not take."""
+    if args.friction is None:
+        raise UserError(
+            "an oblique impact (--angle, --omega0, --tangential-model) needs --friction MU"
+        )
+    if not (math.isfinite(args.friction) and args.friction >= 0):
+        raise UserError(f"--friction must be a finite number >= 0, got {args.friction:g}")
+    if args.angle is not None:
+        check_angles("--angle", [args.angle])
+    if args.restitution is not None:
+        _check_restitution(args)
+    not_taken = {
+        "--steps-per-contact": args.steps_per_contact is not None,
+        "--solver": getattr(args, "solver", None) is not None,
+        "--plot": getattr(args, "plot", None) is not None,
+        "--chunk-size": getattr(args, "chunk_size", None) is not None,
+    }
+    why = {
+        "--steps-per-contact": "its solve is diffrax's adaptive one (rtol 1e-10), no Gear steps",
+        "--solver": "it has one solver so far, diffrax's with the events (no Gear path yet)",
+        "--plot": "it has no plot so far",
+        "--chunk-size": "the oblique sweep is one vmapped solve",
+    }
+    for flag, given in not_taken.items():
+        if given:
+            raise UserError(f"{flag} is not taken by the oblique impact: {why[flag]}")
+
+
+def check_angles(flag: str, angles) -> None:
+    """Every angle in [0, 90) degrees, else one line naming `flag`."""
+    import numpy as np
+
+    a = np.asarray(angles, dtype=float)
+    bad = a[~((a >= 0) & (a < 90))]
+    if bad.size:
+        raise UserError(f"{flag} must be in [0, 90) degrees from the normal, got {float(bad[0]):g}")
+
+
+def oblique_setup(args: argparse.Namespace):
+    """Check the flags of an oblique impact (before any computation) and map them: the
+    `Params`, the normal `ContactModel`, the keywords of `oblique_impact` and the settings to
+    report."""
+    from ._common import contact_model
+
+    _check_flags(args)
+    rigid = math.isinf(args.target_youngs_modulus or 0.0)
+    params = params_from_args(args, rigid_target=True)
+    args.model = args.model or "elastic"  # the oblique path's default normal law
+    model = contact_model(args)
+    problem = hertz_tsuji_problem(model, params)
+    if problem:
+        raise UserError(
+            "the oblique impact supports the non-adhesive Hertz-Tsuji normal law so far: " + problem
+        )
+    if args.v0 is not None and not args.v0 > 0:
+        raise UserError(f"--v0 must be > 0 m/s, got {args.v0:g}")
+    alpha = restitution_damping(args, model, params).alpha_d
+    params = params._replace(alpha_d=alpha)
+    tangential = args.tangential_model or "mindlin-rescaled"
+    kwargs = dict(
+        radius=float(params.r_eff),
+        density=float(params.density) * float(params.mass_factor),
+        youngs_modulus=float(params.youngs_modulus),
+        poisson_ratio=float(params.poisson_ratio),
+        target_youngs_modulus=math.inf if rigid else float(params.target_youngs_modulus),
+        target_poisson_ratio=float(params.target_poisson_ratio),
+        alpha_d=float(alpha),
+        omega0=args.omega0 or 0.0,
+        inertia_factor=INERTIA_FACTOR,
+        tangential=tangential,
+    )
+    mass = 4.0 / 3.0 * math.pi * kwargs["density"] * kwargs["radius"] ** 3
+    settings = dict(
+        model=model.name,
+        **model.options(),
+        normal_law="hertz-tsuji",
+        tangential_model=tangential,
+        solver="diffrax",
+        restitution_set=args.restitution,
+        inertia_factor=INERTIA_FACTOR,
+        sphere_radius=kwargs["radius"],
+        sphere_mass=mass,
+        rigid_target=rigid,
+    )
+    return params, kwargs, settings
+
+
+def pair_note(command: str, params) -> None:
+    """A note on stderr where the material is a pair (`mass_factor != 1`): what the sphere on
+    a flat stands for (called once every check has passed, just before the solve)."""
+    if float(params.mass_factor) != 1.0:
+        sys.stderr.write(
+            f"jaxdem {command}: note: mass_factor = {float(params.mass_factor):g} (a pair): "
+            "the oblique impact is solved for the equivalent sphere on a flat (R_eff, m_eff), "
+            "so velocities are relative and omega0, angular_velocity are (R1 w1 + R2 w2)/R_eff "
+            "(--mass-factor 1: a sphere on a wall)\n"
+        )
+
+
+def reported_params(params, rigid: bool) -> dict[str, Any]:
+    """`params_dict`, with the rigid target's modulus as null (JSON has no inf)."""
+    values = params_dict(params)
+    if rigid:
+        values["target_youngs_modulus"] = None
+    return values
+
+
+# ----------------------------------------------------------------------------------------------
+# Outcomes.
+
+
+def validity(out, radius: float):
+    """(`valid`, `reasons`) of a (batch of) `ObliqueOutcome`: converged, within the small-strain
+    limit, an energy balance that closes (`jaxdem.ENERGY_TOLERANCE`); `reasons` a tuple of
+    boolean arrays by name (`unconverged`, `strain`, `energy`)."""
+    import numpy as np
+
+    from ..contact import SMALL_STRAIN_LIMIT
+    from ..studies import ENERGY_TOLERANCE
+
+    reasons = {
+        "unconverged": ~np.asarray(out.converged, dtype=bool),
+        "strain": ~(np.asarray(out.max_overlap) / radius <= SMALL_STRAIN_LIMIT),
+        "energy": ~(np.abs(np.asarray(out.energy_residual)) <= ENERGY_TOLERANCE),
+    }
+    valid = ~np.logical_or.reduce(list(reasons.values()))
+    return valid, reasons
+
+
+def outcome_values(out) -> dict[str, Any]:
+    """One `ObliqueOutcome` as JSON values (bools, ints, floats; NaN as null)."""
+    import numpy as np
+
+    values = {}
+    for name, x in zip(out._fields, out, strict=True):
+        a = np.asarray(x)
+        if a.dtype == bool:
+            values[name] = bool(a)
+        elif np.issubdtype(a.dtype, np.integer):
+            values[name] = int(a)
+        else:
+            values[name] = json_number(a)
+    return values
+
+
+# ----------------------------------------------------------------------------------------------
+# jaxdem impact --angle ...
+
+
+def run_oblique_impact(args: argparse.Namespace) -> int:
+    """`jaxdem impact` with the oblique flags: one solve, printed (JSON with `--json`); exit
+    status 1 where it did not converge (then `valid` is false, reason `unconverged`)."""
+    import numpy as np
+
+    from ._common import print_json, warn_invalid
+
+    params, kwargs, settings = oblique_setup(args)
+    angle = 0.0 if args.angle is None else args.angle
+    from ..studies import oblique_impact
+
+    pair_note(args.command, params)
+    out = oblique_impact(args.v0, angle, args.friction, **kwargs)
+    valid, reasons = validity(out, kwargs["radius"])
+    invalid = [name for name, flag in reasons.items() if bool(flag)]
+    result = {
+        "status": "detached" if bool(out.converged) else "undecided",
+        "valid": bool(valid),
+        "invalid": invalid,
+        **outcome_values(out),
+    }
+    if invalid:
+        ratio = float(np.asarray(out.max_overlap)) / kwargs["radius"]
+        warn_invalid(args.command, 1, 1, ratio, tuple(invalid))
+    inputs = dict(v0=args.v0, angle=angle, friction=args.friction, omega0=kwargs["omega0"])
+    if args.json:
+        print_json(
+            {
+                **result,
+                **inputs,
+                **settings,
+                "alpha_d": kwargs["alpha_d"],
+                "params": reported_params(params, settings["rigid_target"]),
+            }
+        )
+    else:
+        _print_oblique(result, inputs, settings, kwargs)
+    return 0 if bool(out.converged) else 1
+
+
+def _print_oblique(r: dict, inputs: dict, settings: dict, kwargs: dict) -> None:
+    def num(x, fmt):
+        return "undefined" if x is None else format(x, fmt)
+
+    target = "rigid" if settings["rigid_target"] else f"E2 = {kwargs['target_youngs_modulus']:g} Pa"
+    e_set = settings["restitution_set"]
+    print(
+        f"oblique impact ({settings['normal_law']}, {settings['tangential_model']}) at "
+        f"|V| = {inputs['v0']:g} m/s, angle = {inputs['angle']:g} deg, mu = {inputs['friction']:g}, "
+        f"omega0 = {inputs['omega0']:g} rad/s"
+    )
+    print(
+        f"  sphere             R = {kwargs['radius']:g} m, m = {settings['sphere_mass']:.4g} kg, "
+        f"alpha_d = {kwargs['alpha_d']:.6g}"
+        + ("" if e_set is None else f" (e = {e_set:g})")
+        + f"; target {target}"
+    )
+    rows = [
+        ("normal restitution", num(r["normal_restitution"], ".6f")),
+        ("tangential e_t", num(r["tangential_restitution"], ".6f") + "  (V't/V_t, centre)"),
+        ("angular velocity", num(r["angular_velocity"], ".6g") + " rad/s"),
+        ("V'c/V_c", num(r["contact_point_velocity_ratio"], ".6f") + "  (contact point)"),
+        ("rebound angle", num(r["rebound_angle"], ".4f") + " deg (centre), "
+         + num(r["contact_rebound_angle"], ".4f") + " deg (contact point)"),
+        ("sliding", "yes" if r["sliding"] else "no"),
+        ("contact time", num(r["contact_time"], ".4e") + " s"),
+        ("max overlap", num(r["max_overlap"], ".4e") + " m"),
+        ("energy: damping", num(r["energy_damping"], ".4e") + " J, friction "
+         + num(r["energy_friction"], ".4e") + " J (slipping " + num(r["energy_slip"], ".4e") + " J)"),
+        ("energy residual", num(r["energy_residual"], ".3g") + " of the kinetic energy in"),
+        ("converged", ("yes" if r["converged"] else "NO") + f" ({r['n_phases']} phases)"),
+        ("valid", "yes" if r["valid"] else f"NO ({', '.join(r['invalid'])})"),
+    ]  # fmt: skip
+    for label, text in rows:
+        print(f"  {label:<18} {text}")
