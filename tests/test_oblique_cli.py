@@ -1,0 +1,261 @@
+"""The command-line contract of the oblique impact (issue 33, item 3): `jaxdem impact --angle
+DEG --friction MU ...` and `jaxdem sweep --angle-range A:B:N --friction MU ...`.
+
+Cheap by construction: every impact runs through one compiled oblique program (a scalar
+impact), every sweep through another (`ANGLES` lanes), and the head-on comparison through one
+Gear program; the refusals never reach a solver (`no_work`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jaxdem.cli._main import main
+
+#: Test 4 of Chung & Ooi (2011): an aluminium-oxide sphere (R = 2.5 mm) on a rigid plane, at
+#: 3.9 m/s, e = 0.98, mu = 0.092 (docs/model.md §9.6), as the command line's flags say it.
+AL2O3 = [
+    "--youngs-modulus", "380e9", "--poisson-ratio", "0.23", "--density", "4000",
+    "--r-eff", "2.5e-3", "--mass-factor", "1", "--adhesion-force", "0",
+    "--target-youngs-modulus", "inf",
+]  # fmt: skip
+V0, MU, E = 3.9, 0.092, 0.98
+OBLIQUE = ["impact", "--v0", str(V0), "--friction", str(MU), "--restitution", str(E), *AL2O3]
+#: The sweep's angles (degrees, linear: 40, 55, 70, 85), all above the rigid-body sliding
+#: threshold tan(theta) = 3.5 mu (1 + e) (32.5 deg).
+ANGLES = "40:85:4"
+RADIUS, DENSITY = 2.5e-3, 4000.0
+
+
+def run(capsys, argv: list[str]) -> tuple[int, dict, str]:
+    """Run `argv` with `--json`: (exit status, the JSON printed, stderr)."""
+    code = main([*argv, "--json"])
+    captured = capsys.readouterr()
+    return code, json.loads(captured.out), captured.err
+
+
+@pytest.fixture(scope="module")
+def oblique_30():
+    """`jaxdem impact --angle 30 ...` (test 4's set-up, below the sliding threshold)."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main([*OBLIQUE, "--angle", "30", "--json"]) == 0
+    return json.loads(out.getvalue())
+
+
+def test_impact_json_contract(oblique_30):
+    """The JSON holds the oblique outcome beside the normal one, in SI and degrees, and its
+    numbers are those of the sphere the flags describe: the restitution set (the exact
+    Hertz-Tsuji inverse), the angular momentum about the contact point m(V_t + j R omega)
+    conserved (j = 0.4), the kinetic energy in of m = 4/3 pi rho R^3 at V0, and the ratios and
+    angles as their definitions give them from the velocities."""
+    r = oblique_30
+    fields = (
+        "normal_restitution", "tangential_restitution", "angular_velocity",
+        "contact_point_velocity_ratio", "rebound_angle", "sliding", "contact_time",
+        "max_overlap", "energy_damping", "energy_friction", "energy_residual", "converged",
+    )  # fmt: skip
+    assert all(name in r for name in fields)
+    assert r["valid"] is True and r["invalid"] == [] and r["converged"] is True
+    assert r["angle"] == 30.0 and r["friction"] == MU and r["rigid_target"] is True
+    assert r["params"]["target_youngs_modulus"] is None  # inf: JSON has none
+    assert isinstance(r["sliding"], bool)
+    th = math.radians(30.0)
+    vn, vt = V0 * math.cos(th), V0 * math.sin(th)
+    assert r["normal_restitution"] == pytest.approx(E, rel=1e-7)
+    assert r["normal_velocity"] == pytest.approx(E * vn, rel=1e-7)
+    u, w = r["tangential_velocity"], r["angular_velocity"]
+    assert u + 0.4 * RADIUS * w == pytest.approx(vt, rel=1e-9)
+    assert r["tangential_restitution"] == pytest.approx(u / vt, rel=1e-12)
+    assert r["contact_point_velocity_ratio"] == pytest.approx((u - RADIUS * w) / vt, rel=1e-12)
+    assert r["rebound_angle"] == pytest.approx(math.degrees(math.atan2(u, E * vn)), rel=1e-6)
+    mass = 4.0 / 3.0 * math.pi * DENSITY * RADIUS**3
+    assert r["energy_initial"] == pytest.approx(0.5 * mass * V0**2, rel=1e-12)
+    assert abs(r["energy_residual"]) < 1e-7
+    # The bound of a passive contact (no energy gain, friction work >= 0): (1-j)/(1+j) = 3/7.
+    assert 3 / 7 <= r["tangential_restitution"] <= 1
+
+
+def test_impact_plain_output_and_angle_quantity(capsys, oblique_30):
+    """`impact` prints the oblique outcome; `--angle "0.5236 rad"` is read through the
+    quantity parsing (pi/6 rad = 30 deg) and gives the same impact."""
+    assert main([*OBLIQUE, "--angle", f"{math.pi / 6!r} rad"]) == 0
+    text = capsys.readouterr().out
+    for label in ("tangential e_t", "angular velocity", "V'c/V_c", "rebound angle", "sliding"):
+        assert label in text
+    assert f"{oblique_30['tangential_restitution']:.6f}" in text
+    code, r, _ = run(capsys, [*OBLIQUE, "--angle", f"{math.pi / 6!r} rad"])
+    assert code == 0 and r["angle"] == pytest.approx(30.0, rel=1e-14)
+    assert r["tangential_restitution"] == pytest.approx(oblique_30["tangential_restitution"])
+
+
+def test_head_on_limit(capsys):
+    """theta = 0, no spin: `impact --angle 0 --friction MU` gives the restitution (and the
+    maximum overlap, contact time) of the head-on `impact` for the same elastic,
+    non-adhesive flags, to the Gear solver's tolerance; the limestone pair (mass_factor 4)
+    also checks the mapping of the mass. No tangential motion arises."""
+    flags = ["--v0", "1", "--adhesion-force", "0", "--alpha-d", "0.3"]
+    code, head, _ = run(capsys, ["impact", "--model", "elastic", *flags])
+    assert code == 0 and head["valid"]
+    code, ob, err = run(capsys, ["impact", "--angle", "0", "--friction", "0.3", *flags])
+    assert code == 0 and ob["valid"] and "mass_factor = 4 (a pair)" in err
+    assert ob["normal_restitution"] == pytest.approx(head["restitution"], rel=1e-6)
+    assert ob["max_overlap"] == pytest.approx(head["max_overlap"], rel=1e-6)
+    assert ob["contact_time"] == pytest.approx(head["contact_time"], rel=1e-6)
+    assert ob["tangential_velocity"] == 0.0 and ob["angular_velocity"] == 0.0
+    assert ob["tangential_restitution"] is None  # V_t = 0: undefined
+    # --restitution sets alpha_d for the head-on law too (the exact inverse): e comes out.
+    code, head, _ = run(
+        capsys, ["impact", "--model", "elastic", *flags[:4], "--restitution", "0.7"]
+    )
+    assert code == 0 and head["restitution"] == pytest.approx(0.7, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def sweep_files(tmp_path_factory):
+    """`jaxdem sweep --angle-range 40:85:4 ...` to a CSV and a JSON table."""
+    folder = tmp_path_factory.mktemp("oblique_sweep")
+    csv_path, json_path = str(folder / "t.csv"), str(folder / "t.json")
+    argv = ["sweep", *OBLIQUE[1:], "--angle-range", ANGLES, "--out", csv_path, "--out", json_path]
+    assert main(argv) == 0
+    return argv, csv_path, json_path
+
+
+def test_sweep_rigid_body_gross_sliding(sweep_files):
+    """Over the angles, above the threshold: e_t = 1 - mu(1+e)/tan(theta) and
+    R omega' = 2.5 mu (1+e) V_n, the rigid-body closed forms, within the 2e-4 of
+    tests/test_oblique.py (the compliance); the CSV and the JSON hold the same rows."""
+    _, csv_path, json_path = sweep_files
+    with open(csv_path, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    cols = json.load(open(json_path, encoding="utf-8"))["columns"]
+    angle = np.array([float(r["angle"]) for r in rows])
+    np.testing.assert_allclose(angle, [40.0, 55.0, 70.0, 85.0], rtol=1e-12)  # A:B:N is linear
+    e_t = np.array([float(r["tangential_restitution"]) for r in rows])
+    omega = np.array([float(r["angular_velocity"]) for r in rows])
+    th = np.radians(angle)
+    np.testing.assert_allclose(e_t, 1 - MU * (1 + E) / np.tan(th), rtol=2e-4)
+    np.testing.assert_allclose(RADIUS * omega, 2.5 * MU * (1 + E) * V0 * np.cos(th), rtol=2e-4)
+    assert all(r["sliding"] == "true" and r["valid"] == "true" for r in rows)
+    assert all(r["status_name"] == "detached" for r in rows)
+    np.testing.assert_array_equal(cols["tangential_restitution"], e_t)
+    assert cols["target_youngs_modulus"] == [None] * 4  # rigid: inf, null in JSON
+
+
+def test_sweep_outputs_are_owned(capsys, sweep_files):
+    """An existing table is refused without --overwrite (untouched) and replaced with it."""
+    argv, csv_path, _ = sweep_files
+    before = open(csv_path, "rb").read()
+    assert main(argv) == 2
+    assert "exists; give --overwrite" in capsys.readouterr().err
+    assert open(csv_path, "rb").read() == before
+    assert main([*argv, "--overwrite", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["n_impacts"] == 4 and summary["sliding"] == 4 and summary["unconverged"] == 0
+    assert open(csv_path, "rb").read() == before  # the same solve again
+
+
+def test_unconverged_is_not_valid(capsys, monkeypatch, tmp_path):
+    """An unconverged solve is printed valid = false, reason `unconverged`, exit status 1,
+    with a warning on stderr: by `impact` and by `sweep` (the solver made to report it)."""
+    import jaxdem.studies
+
+    real = jaxdem.studies.oblique_impact
+
+    def unconverged(*args, **kwargs):
+        out = real(*args, **kwargs)
+        return out._replace(converged=np.zeros(np.shape(out.converged), bool))
+
+    monkeypatch.setattr(jaxdem.studies, "oblique_impact", unconverged)
+    code, r, err = run(capsys, [*OBLIQUE, "--angle", "30"])
+    assert code == 1 and r["valid"] is False and r["invalid"] == ["unconverged"]
+    assert r["status"] == "undecided" and "did not converge" in err
+    out = str(tmp_path / "u.csv")
+    code, summary, err = run(capsys, ["sweep", *OBLIQUE[1:], "--angle-range", ANGLES, "--out", out])
+    assert code == 1 and summary["unconverged"] == 4 and summary["invalid"] == 4
+    with open(out, encoding="utf-8") as f:
+        assert all(row["valid"] == "false" for row in csv.DictReader(f))
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Every solver the command line calls fails the test if a refused command reaches it."""
+    import jaxdem.studies
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the command did work before refusing its input")
+
+    for name in ("oblique_impact", "oblique_impact_components", "impact", "sweep"):
+        monkeypatch.setattr(jaxdem.studies, name, forbidden)
+
+
+REFUSED = [
+    (["--angle", "30", "--friction", "-0.1"], "--friction"),
+    (["--angle", "90", "--friction", "0.3"], "--angle"),
+    (["--angle", "-5", "--friction", "0.3"], "--angle"),
+    (["--angle", "2 rad", "--friction", "0.3"], "--angle"),
+    (["--angle", "30"], "needs --friction"),
+    (["--friction", "0.3", "--restitution", "0"], "--restitution"),
+    (["--friction", "0.3", "--restitution", "0.9", "--alpha-d", "0.1"], "--alpha-d"),
+    (["--friction", "0.3", "--solver", "gear"], "--solver"),
+    (["--friction", "0.3", "--steps-per-contact", "100"], "--steps-per-contact"),
+]
+
+
+@pytest.mark.parametrize(("argv", "named"), REFUSED)
+def test_refusals(capsys, no_work, argv, named):
+    """Bad oblique input: one line naming the flag, exit status 2, before any computation."""
+    rigid = ["--mass-factor", "1", "--adhesion-force", "0", "--target-youngs-modulus", "inf"]
+    assert main(["impact", "--v0", "1", *rigid, *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and named in err, err
+
+
+ADHESIVE = [
+    # The presets are adhesive: the oblique path says so, and what to give.
+    (["--friction", "0.3"], "give --adhesion-force 0"),
+    (["--friction", "0.3", "--model", "dmt"], "give --surface-energy 0"),
+    (["--friction", "0.3", "--model", "jkr"], "always adhesive"),
+    (["--friction", "0.3", "--model", "elastic-plastic", "--adhesion-force", "0"], "plastic"),
+    # The exact inverse of --restitution is refused where the contact is adhesive or plastic.
+    (["--model", "elastic", "--restitution", "0.8"], "adhesion_force = -2.64e-09 < 0"),
+    (["--restitution", "0.8", "--adhesion-force", "0"], "elastic-plastic is plastic"),
+    # A rigid target is the oblique path's only so far.
+    (["--model", "elastic", "--target-youngs-modulus", "inf"], "--target-youngs-modulus inf"),
+]
+
+
+@pytest.mark.parametrize(("argv", "named"), ADHESIVE)
+def test_adhesive_or_plastic_refused(capsys, no_work, argv, named):
+    """An adhesive contact (w > 0, F_h0 < 0) or a plastic law for an oblique impact or for
+    --restitution: refused, exit 2, saying the Hertz-Tsuji non-adhesive law is what is built."""
+    assert main(["impact", "--v0", "1", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and named in err, err
+    if "--friction" in argv:
+        assert "non-adhesive Hertz-Tsuji normal law so far" in err
+
+
+def test_sweep_refusals(capsys, no_work, tmp_path):
+    out = str(tmp_path / "t.csv")
+    base = ["sweep", *OBLIQUE[1:], "--out", out]
+    for argv, named in [
+        (["--angle-range", "0:95:3"], "--angle-range"),
+        (["--angle-range", "0:80:3", "--r-eff-range", "1e-3:2e-3:2"], "--r-eff-range"),
+        (["--angle", "10", "--angle-range", "0:80:3"], "not both"),
+        (["--angle-range", "0:80:3", "--chunk-size", "4"], "--chunk-size"),
+    ]:
+        assert main([*base, *argv]) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and named in err, err
+    assert main([*base[:-1], str(tmp_path / "t.zarr"), "--angle", "10"]) == 2
+    assert ".csv, .json or .npz" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
