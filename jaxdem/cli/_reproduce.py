@@ -1,8 +1,11 @@
 """The `jaxdem reproduce` subcommand (an edge: imports the core, never the reverse).
 
 `jaxdem reproduce --out DIR` regenerates every result of the paper (Figs. 2–5, the restitution
-table, the Gear-against-diffrax agreement) as PNG files and `DIR/REPORT.md`; `--smoke` runs
-tiny grids (CI). Bad input: one line on stderr, exit status 2.
+table, the Gear-against-diffrax agreement) as PNG files and `DIR/REPORT.md`;
+`jaxdem reproduce --benchmark chung-ooi --out DIR` runs the Chung & Ooi (2011) benchmark suite
+instead (tests 1–7: figures, `chung_ooi_results.csv` and `DIR/REPORT.md`). `--smoke` runs tiny
+grids (CI). The output folder is jaxdem's own (its marker): an existing one is refused without
+`--overwrite`, one jaxdem did not write always. Bad input: one line on stderr, exit status 2.
 """
 
 from __future__ import annotations
@@ -11,22 +14,39 @@ import argparse
 
 from ._common import add_overwrite_argument
 
+#: `--benchmark`: the report each one writes.
+BENCHMARKS = {
+    "paper": "Jasevicius, Kacianauskas & Tomas (2009), the paper jaxdem reproduces (default)",
+    "chung-ooi": "Chung & Ooi (2011), the DEM benchmark suite at particle impact level, tests 1-7",
+}
+
 
 def add_reproduce(sub) -> None:
     """Register `jaxdem reproduce`."""
     p = sub.add_parser(
         "reproduce",
-        help="regenerate the paper's figures and tables into a report",
+        help="regenerate the paper's figures and tables (or a benchmark suite) into a report",
         description=(
             "Regenerate every result of Jasevicius, Kacianauskas & Tomas (2009): Figs. 2-4 "
             "(impacts at R_eff = 0.3 um), Fig. 5 (critical sticking velocity), the restitution "
-            "table and the Gear-against-diffrax agreement, as PNG files and DIR/REPORT.md."
+            "table and the Gear-against-diffrax agreement, as PNG files and DIR/REPORT.md. "
+            "With --benchmark chung-ooi: the Chung & Ooi (2011) suite's tests 1-7 instead, "
+            "each test's figure beside its Hertz or rigid-body closed form and a table saying "
+            "where jaxdem agrees and where and why it differs."
         ),
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument(
+        "--benchmark",
+        choices=tuple(BENCHMARKS),
+        default="paper",
+        help="which report: " + "; ".join(f"{k}: {v}" for k, v in BENCHMARKS.items()),
+    )
     p.add_argument("--smoke", action="store_true", help="tiny grids, under a minute (CI)")
     add_overwrite_argument(p)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (it goes to stderr)")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar or lines (they go to stderr)"
+    )
     p.set_defaults(run=_run_reproduce)
 
 
@@ -35,7 +55,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     import pathlib
 
     from ..io import OutputError, claim_folder
-    from ..paper import reproduce
+    from ..paper import chung_ooi_report, reproduce
     from ._common import UserError, claim_outputs
 
     out = pathlib.Path(args.out)
@@ -46,7 +66,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             claim_folder(out, "report folder")
         except OutputError as err:
             raise UserError(str(err)) from None
-        results = reproduce(out, smoke=args.smoke, progress=not args.no_progress)
+        run = chung_ooi_report if args.benchmark == "chung-ooi" else reproduce
+        results = run(out, smoke=args.smoke, progress=not args.no_progress)
     t = results["timings"]["total"]
     load0, load1 = results["load"]
     print(f"report   {results['report']}")

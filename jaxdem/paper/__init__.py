@@ -6,10 +6,14 @@ r"""The paper's experiments: Jasevičius, Kačianauskas & Tomas (2009), reproduc
   against $R^{eff}$ — the one code path the report, `scripts/examples/fig5.py` and the notebook use;
 - `ringing(params, v0)`: impacts continued past sticking, for Figs. 3–4;
 - the paper's values: `V_SLOW`, `V_FAST` (2 mm/min, 2 m/min), `R_PAPER`, `PAPER_ALPHAS`,
-  `PAPER_XI`, `MM_PER_MIN`.
+  `PAPER_XI`, `MM_PER_MIN`;
+- `chung_ooi_report(out_dir)`: the Chung & Ooi (2011) benchmark suite, tests 1–7, as figures
+  and `REPORT.md` (`jaxdem reproduce --benchmark chung-ooi`); its materials, set-ups and
+  closed forms are `jaxdem.paper._chung_ooi`.
 """
 
 from ..plot import plot_fig5 as plot_fig5
+from ._chung_ooi_report import chung_ooi_report as chung_ooi_report
 from ._experiments import MM_PER_MIN as MM_PER_MIN
 from ._experiments import PAPER_ALPHAS as PAPER_ALPHAS
 from ._experiments import PAPER_XI as PAPER_XI

@@ -20,7 +20,8 @@ import jax.numpy as jnp
 
 #: The suite's materials: Young's modulus (Pa), Poisson's ratio, density (kg/m³). The
 #: aluminium alloy of test 2 (ν 0.30, ρ 2699) differs from that of tests 4 and 6 (ν 0.33,
-#: ρ 2700), as the suite specifies them.
+#: ρ 2700), as the suite specifies them. Test 3's second material, cast iron, is as Yade's
+#: `Test3.py` reads it (E 100 GPa, ν 0.25, ρ 7000).
 MATERIALS: dict[str, dict[str, float]] = {
     "glass": {"youngs_modulus": 4.8e10, "poisson_ratio": 0.20, "density": 2800.0},
     "limestone": {"youngs_modulus": 2.0e10, "poisson_ratio": 0.25, "density": 2500.0},
@@ -32,6 +33,7 @@ MATERIALS: dict[str, dict[str, float]] = {
     "polyethylene": {"youngs_modulus": 1.0e9, "poisson_ratio": 0.40, "density": 1400.0},
     "nylon": {"youngs_modulus": 2.5e9, "poisson_ratio": 0.40, "density": 1000.0},
     "copper": {"youngs_modulus": 1.2e11, "poisson_ratio": 0.35, "density": 8900.0},
+    "cast-iron": {"youngs_modulus": 1.0e11, "poisson_ratio": 0.25, "density": 7000.0},
 }
 
 #: The tests' set-ups (SI; angles in degrees): radius, speeds, friction, restitution and the
@@ -42,7 +44,7 @@ TESTS: dict[int, dict[str, Any]] = {
     2: {"what": "sphere on a rigid plane, e = 1", "radius": 0.1, "speed": 0.2,
         "restitution": 1.0, "materials": ("aluminium-alloy", "magnesium-alloy")},
     3: {"what": "sphere on a rigid plane, e set", "radius": 2.5e-3, "speed": 3.9,
-        "restitution": (0.9, 0.7, 0.5, 0.3), "materials": ("aluminium-oxide",)},
+        "restitution": (0.9, 0.7, 0.5, 0.3), "materials": ("aluminium-oxide", "cast-iron")},
     4: {"what": "oblique, |V| fixed, theta 5..85", "radius": 2.5e-3, "speed": 3.9,
         "friction": 0.092, "restitution": 0.98, "angles": tuple(range(5, 90, 5)),
         "materials": ("aluminium-oxide", "aluminium-alloy-oblique")},
