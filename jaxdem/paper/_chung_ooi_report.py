@@ -45,7 +45,7 @@ from ._chung_ooi_runs import (
 REPORT_NAME = "REPORT.md"
 CSV_NAME = "chung_ooi_results.csv"
 #: The tests jaxdem builds, in order.
-TESTS = (
+BUILT_TESTS = (
     lambda s: _hertz_test(1, s),
     lambda s: _hertz_test(2, s),
     _restitution_test,
@@ -214,7 +214,7 @@ def _header(smoke: bool, wall: float, load: tuple[float, float]) -> str:
             "- The set-ups are as the public implementations of the suite read them (Kratos "
             "DEMApplication, Yade, PySPH; docs/model.md §9.6): the paper's own text was not "
             "available to check them against.",
-            "- **Published reference curves: none.** The paper's curves (other codes' results) "
+            "- **Published reference curves: none.** The paper's reference curves "
             "are not stored in this repository as data, so each figure shows jaxdem beside the "
             "closed forms only. (PySPH's examples carry curves digitised from the paper's "
             "figures; their accuracy and licence were not checked, and they are not used.)",
@@ -280,7 +280,7 @@ def chung_ooi_report(
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     t_start = time.perf_counter()
     runs, figures, timings = [], [], {}
-    for build in TESTS:
+    for build in BUILT_TESTS:
         t = time.perf_counter()
         run = build(settings)
         figures.append(_figure(run, out))
