@@ -131,34 +131,43 @@ class _Lanes:
     def ordinary_step(self, k: _Carry, args) -> tuple[_Carry, Array]:
         """A lane's iteration without landing, as one function (so that XLA fuses the step,
         the screen and the status): the step committed where it crossed nothing, the lane
-        left as it was where it is flagged (or not running), and the flag."""
+        left as it was where it is flagged (or not running), the flag, and the step's pieces
+        (`cheap`) for the landing. (Stepping a flagged lane again in the landing instead costs
+        little forward but doubles the tangent loop's time: `jvp` 1.8x, `grad` of `Params`
+        2.4x, bench_transforms.)"""
         active = self.running(k)
-        _, dt, r_new, _, _, flag = self.cheap(k, args)
+        r, dt, r_new, g, g_new, flag = self.cheap(k, args)
         flag = flag & active
         new = self.commit(k, self.ordinary(k, r_new, dt, args), args)
         advance = active & ~flag
-        return jax.tree.map(lambda a, b: jnp.where(advance, a, b), new, k), flag
+        return (
+            jax.tree.map(lambda a, b: jnp.where(advance, a, b), new, k),
+            flag,
+            (r, dt, r_new, g, g_new),
+        )
 
-    def landed_step(self, k: _Carry, args) -> _Carry:
-        """A flagged lane's step again (from its state before it), landed and committed."""
-        r, dt, r_new, g, g_new, _ = self.cheap(k, args)
+    def landed_step(self, k: _Carry, step, args) -> _Carry:
+        """A flagged lane's step (from its state before it), landed and committed."""
+        r, dt, r_new, g, g_new = step
         return self.commit(k, self.landed(k, r, dt, r_new, g, g_new, args), args)
 
     def step(self, k: _Carry, args) -> _Carry:
         """One iteration: every lane's ordinary step, then, only where a lane is flagged
         (`lax.cond`), up to `capacity` flagged lanes gathered, landed and scattered back; the
         rest take the same step again next iteration."""
-        k, flag = self.map(self.ordinary_step)(k, args)
+        k, flag, steps = self.map(self.ordinary_step)(k, args)
         n_lanes = self.n_lanes
 
         def with_landing(k):
             if self.capacity < n_lanes:
                 idx = jnp.nonzero(flag, size=self.capacity, fill_value=n_lanes)[0]
                 safe = jnp.minimum(idx, n_lanes - 1)
-                sub = self.map(self.landed_step)(_take(k, safe), _take(args, safe))
+                sub = self.map(self.landed_step)(
+                    _take(k, safe), _take(steps, safe), _take(args, safe)
+                )
                 return jax.tree.map(lambda all_, part: all_.at[idx].set(part, mode="drop"), k, sub)
             # Room for every lane (one lane alone): land the flagged ones in place, no gather.
-            sub = self.map(self.landed_step)(k, args)
+            sub = self.map(self.landed_step)(k, steps, args)
             return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), k, sub)
 
         return lax.cond(jnp.any(flag), with_landing, lambda k: k, k)
