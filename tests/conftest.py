@@ -36,6 +36,7 @@ GROUPED_MODULES = {
     "test_impact",
     "test_sweep",
     "test_contact_model",
+    "test_chung_ooi_report",
 }
 
 
