@@ -66,6 +66,7 @@ from .studies import UNDECIDED as UNDECIDED
 from .studies import CriticalVelocity as CriticalVelocity
 from .studies import CurveFit as CurveFit
 from .studies import DampingFit as DampingFit
+from .studies import FrictionFit as FrictionFit
 from .studies import Invalid as Invalid
 from .studies import LawComparison as LawComparison
 from .studies import ObliqueOutcome as ObliqueOutcome
@@ -79,6 +80,7 @@ from .studies import calibrate_surface_energy as calibrate_surface_energy
 from .studies import compare_laws as compare_laws
 from .studies import critical_sticking_velocity as critical_sticking_velocity
 from .studies import critical_velocity_sensitivity as critical_velocity_sensitivity
+from .studies import fit_friction as fit_friction
 from .studies import fit_restitution_curve as fit_restitution_curve
 from .studies import impact as impact
 from .studies import invalid_reasons as invalid_reasons

@@ -8,7 +8,8 @@ calibration and fitting, and the comparison of laws.
 - `critical_sticking_velocity`: $v_{cs}$ by bracketing and bisection on the outcome;
 - `calibrate_damping`, `fit_restitution_curve`, `sensitivities`, ...: parameters from restitution
   data (Newton, Levenberg–Marquardt, through the integrator's derivatives: `_sensitivity`,
-  `_calibrate`, `_curve_fit`, `_surface_energy`);
+  `_calibrate`, `_curve_fit`, `_surface_energy`); `fit_friction`: $\mu$ from a tangential
+  restitution curve $e_t(\theta)$ of the oblique impact (`_oblique_fit`);
 - `compare_laws`: one impact under every contact law.
 """
 
@@ -32,6 +33,9 @@ from ._lane_solve import ImpactConfig as ImpactConfig
 from ._oblique import ObliqueOutcome as ObliqueOutcome
 from ._oblique import oblique_impact as oblique_impact
 from ._oblique import oblique_impact_components as oblique_impact_components
+from ._oblique_fit import OBLIQUE_FITTABLE as OBLIQUE_FITTABLE
+from ._oblique_fit import FrictionFit as FrictionFit
+from ._oblique_fit import fit_friction as fit_friction
 from ._outcome import DETACHED as DETACHED
 from ._outcome import ENERGY_TOLERANCE as ENERGY_TOLERANCE
 from ._outcome import OUTCOME_FIELDS as OUTCOME_FIELDS

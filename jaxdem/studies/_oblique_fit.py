@@ -1,0 +1,289 @@
+r"""The friction coefficient $\mu$ fitted to a measured tangential restitution curve $e_t(\theta)$.
+
+`fit_friction` solves the least-squares problem $\min_\mu \tfrac12\sum_i w_i^2
+(e_t(\theta_i; \mu) - e_{t,i})^2$ by Levenberg–Marquardt (`optimistix.LevenbergMarquardt`), with
+$e_t = V'_t/V_t$ of the centre from the oblique solve (`oblique_impact`, docs/model.md §9) at
+the measured incidence angles $\theta_i$ and one speed $|V|$, as `fit_restitution_curve` does
+for the normal curve $e(v_0)$ (`_curve_fit`, whose conventions it follows). The oblique solve is
+differentiable in forward mode only (its chain of phases is a `lax.while_loop`), so the Jacobian
+is `jax.jacfwd`'s, one tangent per fitted parameter (`_with_jacobian`), and the Gauss–Newton
+uncertainty is $\mathrm{cov}(\mu) \approx s^2 (J^\top J)^{-1}$, $s^2 = \sum r_i^2/(n-k)$.
+
+$\mu > 0$ is fitted in log form, $\mu = \mu_0 e^{u}$ ($u$ starts at 0), which keeps it positive.
+Data that cannot determine $\mu$ are refused: $\theta = 0$ ($V_t = 0$: $e_t$ undefined), and data
+whose $e_t$ does not move with $\mu$ at the start (every impact sticking throughout: $e_t$ is
+then independent of $\mu$).
+
+The tangential stiffness ratio (a factor on $k_t = 8G^*a$) is not fitted: the oblique solver's
+stiffness $\kappa = 7.5G^*/E^*$ follows from the elastic constants, and `oblique_impact` takes no
+factor on it, so only `fit=("friction",)` is built.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from .._params import check_value, damping_from_restitution
+from .._runtime.threads import lane_bucket, pad
+from ..contact import tangential_law
+from ._curve_fit import CURVE_ATOL, CURVE_RTOL, _with_jacobian
+from ._oblique import _check_material, oblique_impact
+
+Array = jax.Array
+
+#: The parameters `fit_friction` can fit.
+OBLIQUE_FITTABLE = ("friction",)
+#: Parameters named in the issue that `fit_friction` does not fit yet (and why).
+OBLIQUE_NOT_FITTABLE = {
+    "stiffness_ratio": "the oblique solve takes no factor on k_t = 8G*a (its stiffness follows "
+    "from the elastic constants), so it cannot be fitted yet"
+}
+#: The largest $|\partial e_t/\partial\ln\mu|$ (weighted) at the start below which the data
+#: cannot determine $\mu$.
+UNDETERMINED = 1e-12
+
+
+class FrictionFit(NamedTuple):
+    r"""Result of `fit_friction` (SI units; angles in degrees).
+
+    - `friction`: the fitted $\mu$; `friction_std`: its 1-sigma uncertainty from the
+      Gauss–Newton covariance $s^2(J^\top J)^{-1}$, $s^2 = \sum r^2/(n-k)$ (or 1 if the data's
+      error `sigma` is given); `names`, `values`, `std`, `covariance`: the same for every fitted
+      parameter (so far `("friction",)`);
+    - `jacobian` $\partial e_{t,i}/\partial\mu$ at the fit ($n \times k$);
+    - `residual_norm` $|r| = (\sum_i w_i^2(e_t(\theta_i) - e_{t,i})^2)^{1/2}$; `loss`
+      $\tfrac12|r|^2$; `history` (the loss of every iterate, the start first); `iterations`;
+    - `tangential_restitution`: the fitted curve $e_t(\theta_i)$; `sliding`: whether each
+      impact left the contact sliding (gross sliding); `solved`: each oblique solve converged;
+    - `converged`: Levenberg–Marquardt stopped on its criterion (`CURVE_RTOL`, `CURVE_ATOL`)
+      before `max_iter`, every solve converged and the covariance is finite and positive.
+    """
+
+    friction: float
+    friction_std: float
+    names: tuple[str, ...]
+    values: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    jacobian: np.ndarray
+    residual_norm: float
+    loss: float
+    history: np.ndarray
+    iterations: int
+    tangential_restitution: np.ndarray
+    sliding: np.ndarray
+    solved: np.ndarray
+    converged: bool
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _fit_mu(law, max_iter, mu0, angle, e_data, weights, speed, material):
+    r"""Minimise $\tfrac12|r(u)|^2$, $r_i = w_i(e_t(\theta_i; \mu_0e^{u}) - e_{t,i})$, by
+    Levenberg–Marquardt, stepped as `_curve_fit._fit_curve` does (the loss of every iterate
+    kept; the curve and the Jacobian at the fit from the solver's state, no further solve).
+    Also returns the Jacobian at the start (the refusal of data that cannot determine $\mu$)."""
+    import equinox as eqx  # imported when a fit runs: `import jaxdem` stays quick
+    import optimistix as optx
+
+    def residual(u, data):
+        m0, a, e, w, v, mat = data
+        out = oblique_impact(v, a, m0 * jnp.exp(u[0]), tangential=law, **mat)
+        e_t = out.tangential_restitution
+        return (e_t - e) * w, (e_t, out.sliding, out.converged)
+
+    fn = _with_jacobian(residual, (mu0, angle, e_data, weights, speed, material))
+    solver = optx.LevenbergMarquardt(rtol=CURVE_RTOL, atol=CURVE_ATOL)
+    u0 = jnp.zeros((1,), angle.dtype)
+
+    def loss_of(aux):
+        (curve, _, _), _ = aux
+        return 0.5 * jnp.sum(((curve - e_data) * weights) ** 2)
+
+    f = lambda y, _: fn(y)  # noqa: E731 (optimistix's signature: fn(y, args))
+    f_struct, aux_struct = jax.eval_shape(fn, u0)
+    state = solver.init(f, u0, None, {}, f_struct, aux_struct, frozenset())
+    dynamic, static = eqx.partition(state, eqx.is_array)
+
+    def step(c):
+        u, dynamic, i, hist, j0 = c
+        u, state, aux = solver.step(f, u, None, {}, eqx.combine(dynamic, static), frozenset())
+        j0 = jnp.where(i == 0, aux[1], j0)  # (aux: at the iterate this step starts from)
+        return u, eqx.filter(state, eqx.is_array), i + 1, hist.at[i].set(loss_of(aux)), j0
+
+    def running(c):
+        u, dynamic, i, _, _ = c
+        done, _ = solver.terminate(f, u, None, {}, eqx.combine(dynamic, static), frozenset())
+        return (i < max_iter) & ~done
+
+    hist = jnp.full((max_iter + 1,), jnp.inf, u0.dtype)
+    j0 = jnp.zeros((angle.shape[0], 1), u0.dtype)
+    carry = (u0, dynamic, jnp.asarray(0), hist, j0)
+    u, dynamic, n, hist, j0 = lax.while_loop(running, step, carry)
+    aux = eqx.combine(dynamic, static).aux
+    (curve, sliding, solved), jac_u = aux
+    final = loss_of(aux)
+    hist = jnp.where(jnp.arange(max_iter + 1) < n, hist, final)
+    mu = mu0 * jnp.exp(u)
+    return mu, jac_u / mu, j0, curve, sliding, solved, final, hist, n  # (d mu/du = mu)
+
+
+def _check_fit(fit: Any) -> tuple[str, ...]:
+    fit = tuple(fit)
+    if not fit or any(n not in OBLIQUE_FITTABLE for n in fit) or len(set(fit)) != len(fit):
+        why = "; ".join(f"{n}: {OBLIQUE_NOT_FITTABLE[n]}" for n in fit if n in OBLIQUE_NOT_FITTABLE)
+        raise ValueError(
+            f"fit must be {OBLIQUE_FITTABLE}, got {fit!r}" + (f" ({why})" if why else "")
+        )
+    return fit
+
+
+def _alpha(restitution: Any, alpha_d: Any) -> float:
+    """$\\alpha_d$ from `restitution` (the exact inverse for Hertz–Tsuji) or as given (0: none)."""
+    if restitution is not None and alpha_d is not None:
+        raise ValueError("give restitution or alpha_d, not both")
+    if restitution is not None:
+        check_value("restitution", restitution, lambda x: (x > 0) & (x <= 1), "in (0, 1]")
+        alpha_d = float(damping_from_restitution(restitution))
+    alpha_d = 0.0 if alpha_d is None else alpha_d
+    check_value("alpha_d", alpha_d, lambda x: (x >= 0) & (x < math.sqrt(5.0)), "in [0, sqrt(5))")
+    return alpha_d
+
+
+def _data(angle_deg: Any, e_t: Any, n_fit: int) -> tuple[np.ndarray, np.ndarray]:
+    a = np.asarray(angle_deg, dtype=float)
+    e = np.asarray(e_t, dtype=float)
+    if a.ndim != 1 or a.shape != e.shape or a.size <= n_fit:
+        raise ValueError(
+            f"angle_deg and e_t must be 1-D of the same length > {n_fit} (the number of fitted "
+            f"parameters), got shapes {a.shape} and {e.shape}"
+        )
+    check_value("angle_deg", a, lambda x: (x >= 0) & (x < 90), "in [0, 90) degrees")
+    if np.any(a == 0):
+        raise ValueError(
+            "angle_deg: 0 (a normal impact, V_t = 0) leaves e_t undefined and cannot "
+            "determine friction; drop it"
+        )
+    check_value("e_t", e, lambda x: np.isfinite(x), "finite")
+    return a, e
+
+
+def fit_friction(
+    angle_deg: Any,
+    e_t: Any,
+    *,
+    speed: Any,
+    radius: Any,
+    density: Any,
+    youngs_modulus: Any,
+    poisson_ratio: Any,
+    target_youngs_modulus: Any = math.inf,
+    target_poisson_ratio: Any = None,
+    restitution: Any = None,
+    alpha_d: Any = None,
+    omega0: Any = 0.0,
+    inertia_factor: Any = 0.4,
+    tangential: Any = None,
+    fit: tuple[str, ...] = ("friction",),
+    start: float = 0.3,
+    sigma: Any = None,
+    max_iter: int = 60,
+) -> FrictionFit:
+    r"""Fit the friction coefficient $\mu$ to a measured curve $e_t(\theta)$ of a sphere on a
+    flat target (`oblique_impact`, docs/model.md §9): $e_t = V'_t/V_t$ of the centre at the
+    incidence angles `angle_deg` (degrees from the normal, in $(0, 90)$), all at the speed
+    `speed` $|V|$ (m/s) with spin `omega0` (rad/s). The material and the normal damping
+    (`restitution` or `alpha_d`), `tangential` law and `inertia_factor` are
+    `oblique_impact_components`'s. `start`: the starting $\mu > 0$ (fitted in log form).
+
+    Minimises $\tfrac12\sum_i w_i^2(e_t(\theta_i) - e_{t,i})^2$ by Levenberg–Marquardt
+    (`optimistix`; forward-mode Jacobian, at most `max_iter` iterations); `sigma` (a number or
+    one per point) is the standard error of the data, $w = 1/\sigma$ (default: equal weights,
+    the error estimated from the residuals). In gross sliding (rigid body, $\tan\theta >
+    3.5\mu(1+e)$) $e_t = 1 - \mu(1+e)/\tan\theta$ is linear in $\mu$ and the fit is the
+    closed-form $\mu = \sum_i w_i^2c_i(1-e_{t,i})/\sum_i w_i^2c_i^2$, $c_i = (1+e)/\tan\theta_i$.
+
+    `ValueError` (naming the parameter) for bad input, a parameter other than `friction`,
+    $\theta = 0$ and data that cannot determine $\mu$ (see the module)."""
+    fit = _check_fit(fit)
+    if not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    a, e = _data(angle_deg, e_t, len(fit))
+    check_value("start", start, lambda m: m > 0, "> 0 (friction, fitted in log form)")
+    check_value("speed", speed, lambda v: v > 0, "> 0 m/s")
+    check_value("omega0", omega0, lambda w: np.isfinite(w), "finite (rad/s)")
+    nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
+    _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
+                    inertia_factor)  # fmt: skip
+    alpha_d = _alpha(restitution, alpha_d)
+    if sigma is not None:
+        sig = np.broadcast_to(np.asarray(sigma, dtype=float), e.shape)
+        check_value("sigma", sig, lambda s: s > 0, "> 0 (the standard error of e_t)")
+        w = 1.0 / sig
+    else:
+        w = np.ones_like(e)
+    law = tangential_law(tangential)
+    dtype = jnp.result_type(float)
+    material = {
+        k: jnp.asarray(v, dtype)
+        for k, v in dict(
+            radius=radius, density=density, youngs_modulus=youngs_modulus,
+            poisson_ratio=poisson_ratio, target_youngs_modulus=target_youngs_modulus,
+            target_poisson_ratio=nu2, alpha_d=alpha_d, omega0=omega0,
+            inertia_factor=inertia_factor,
+        ).items()
+    }  # fmt: skip
+    # Padded to the lane bucket with copies of the last point of weight 0, so that curves of
+    # similar lengths share one compiled fit.
+    n, lanes = a.size, lane_bucket(a.size)
+    out = _fit_mu(
+        law,
+        int(max_iter),
+        jnp.asarray(start, dtype),
+        jnp.asarray(pad(a, lanes), dtype),
+        jnp.asarray(pad(e, lanes), dtype),
+        jnp.asarray(np.concatenate([w, np.zeros(lanes - n)]), dtype),
+        jnp.asarray(speed, dtype),
+        material,
+    )
+    mu, jac, j0, curve, sliding, solved, loss, hist, iters = (np.asarray(x) for x in out)
+    if not np.max(np.abs(np.nan_to_num(j0[:n]))) > UNDETERMINED:
+        raise ValueError(
+            f"e_t does not change with friction at the data's angles with start = {start:g} "
+            "(every impact sticks throughout, or none converged): these data cannot determine "
+            "friction; start from another value"
+        )
+    jw, curve = jac[:n], curve[:n]  # (the Jacobian of the weighted residuals, w de_t/dmu)
+    resid = (curve - e) * w
+    dof = n - len(fit)
+    s2 = 1.0 if sigma is not None else float(np.sum(resid**2) / dof)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cov = s2 * np.linalg.pinv(jw.T @ jw) if np.all(np.isfinite(jw)) else np.full((1, 1), np.nan)
+    std = np.sqrt(np.abs(np.diag(cov)))
+    solved = solved[:n].astype(bool)
+    converged = bool(
+        int(iters) < max_iter and np.all(solved) and np.all(np.isfinite(cov)) and cov[0, 0] > 0
+    )
+    return FrictionFit(
+        friction=float(mu[0]),
+        friction_std=float(std[0]),
+        names=fit,
+        values=mu,
+        std=std,
+        covariance=cov,
+        jacobian=jw / w[:, None],
+        residual_norm=float(np.sqrt(np.sum(resid**2))),
+        loss=float(loss),
+        history=hist[: int(iters) + 1],
+        iterations=int(iters),
+        tangential_restitution=curve,
+        sliding=sliding[:n].astype(bool),
+        solved=solved,
+        converged=converged,
+    )
