@@ -9,6 +9,10 @@ residuals and whether it converged; `--plot` draws the data with error bars, the
 and its 1-sigma band. A bad file is refused naming the line and column (exit status 2); so is,
 before any fitting, a parameter the law does not use, one named twice, and data that cannot
 determine it (`fit_names`, `check_determined`).
+
+A file with the columns `angle, e_t` (an oblique curve, e_t(theta) at one speed --v0) is fitted
+for the friction coefficient instead: `jaxdem fit DATA.csv --fit friction --v0 SPEED [oblique
+flags]` (`_oblique_fit`).
 """
 
 from __future__ import annotations
@@ -24,24 +28,39 @@ import sys
 
 def add_fit(sub) -> None:
     """Register `jaxdem fit`."""
-    from ._common import add_model_arguments, add_overwrite_argument
+    from ._common import add_model_arguments, add_overwrite_argument, quantity
+    from ._oblique import add_oblique_arguments
 
     p = sub.add_parser(
         "fit",
         help="fit parameters to a measured restitution curve e(v0) from a CSV file",
         description=(
             "Fit contact parameters to measured restitution coefficients: DATA.csv with the "
-            "columns v0 (m/s), e and optionally sigma; every point a detaching impact."
+            "columns v0 (m/s), e and optionally sigma; every point a detaching impact. Or the "
+            "friction coefficient to a tangential restitution curve: columns angle (deg), e_t "
+            "and optionally sigma, at the speed --v0 (an oblique impact, as jaxdem impact "
+            "--angle), with --friction the starting mu (default 0.3)."
         ),
     )
-    p.add_argument("data", metavar="DATA.csv", help="the measured curve: columns v0, e[, sigma]")
+    p.add_argument(
+        "data", metavar="DATA.csv", help="the measured curve: columns v0, e[, sigma] or angle, e_t"
+    )
     p.add_argument(
         "--fit",
-        default="alpha_d",
+        default=None,
         metavar="A,B",
-        help="parameters to fit, e.g. alpha_d,adhesion_force (default alpha_d)",
+        help="parameters to fit, e.g. alpha_d,adhesion_force (default alpha_d; friction for an "
+        "angle,e_t curve, its only parameter)",
     )
-    add_model_arguments(p)
+    p.add_argument(
+        "--v0",
+        type=quantity("m/s"),
+        default=None,
+        metavar="V",
+        help="an angle,e_t curve: the speed of the centre (m/s) of every impact",
+    )
+    add_model_arguments(p, oblique=True)
+    add_oblique_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, metavar="F.png", help="draw the fit here")
     p.add_argument(
@@ -106,7 +125,10 @@ def _check_header(path: str, columns: list[str]) -> None:
             )
     for needed in ("v0", "e"):
         if needed not in columns:
-            raise UserError(f"{path}: missing column {needed!r} (columns: {columns})")
+            raise UserError(
+                f"{path}: missing column {needed!r} (columns: {columns}; a restitution curve "
+                "has v0,e[,sigma], a tangential one angle,e_t[,sigma])"
+            )
 
 
 def _curve_row(path: str, line: int, number: int, texts: dict[str, str]) -> dict[str, float]:
@@ -140,15 +162,23 @@ def _run_fit(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..studies import CALIBRATION_STEPS, fit_restitution_curve
-    from ._common import check_plot, contact_model, model_options, params_from_args
+    from ._common import UserError, check_plot, contact_model, model_options, params_from_args
+    from ._oblique import is_oblique
+    from ._oblique_fit import is_angle_curve, run_oblique_fit
 
+    if is_angle_curve(args.data):
+        return run_oblique_fit(args)
+    oblique = [f for f in ("v0", "restitution") if getattr(args, f) is not None]
+    if is_oblique(args) or oblique:
+        raise UserError(
+            "--v0, --angle, --friction, --omega0, --restitution and --tangential-model are "
+            f"taken by a fit of an angle,e_t curve only; {args.data} is a v0,e curve"
+        )
     params = params_from_args(args)
     model = contact_model(args)
-    names = fit_names(args.fit, model, params)
+    names = fit_names(args.fit or "alpha_d", model, params)
     v0, e, sigma = read_curve(args.data)
     if len(v0) <= len(names):
-        from ._common import UserError
-
         raise UserError(
             f"{args.data}: {len(v0)} points for {len(names)} parameters: a fit needs more "
             "points than parameters"
