@@ -1,0 +1,173 @@
+"""The friction coefficient fitted to a tangential restitution curve e_t(theta) (issue 33, item 2):
+`jaxdem.fit_friction` and `jaxdem fit DATA.csv` with the columns `angle, e_t`.
+
+Cheap by construction: every fit has 8 points (one lane bucket, 16 lanes), the default
+tangential law and `max_iter`, so the Python fits and the command line's share one compiled
+program; the synthetic data come from one batched oblique solve; the refusals reach no solver.
+"""
+
+from __future__ import annotations
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxdem.cli._main import main
+from jaxdem.studies import fit_friction, oblique_impact
+
+#: Chung & Ooi's test 4 (docs/model.md §9.6): an aluminium-oxide sphere (R = 2.5 mm) on a rigid
+#: plane at |V| = 3.9 m/s, e = 0.98, mu = 0.092.
+SPEED, MU, E = 3.9, 0.092, 0.98
+AL2O3 = dict(radius=2.5e-3, density=4000.0, youngs_modulus=3.8e11, poisson_ratio=0.23)
+FLAGS = [
+    "--youngs-modulus", "380e9", "--poisson-ratio", "0.23", "--density", "4000",
+    "--r-eff", "2.5e-3", "--mass-factor", "1", "--adhesion-force", "0",
+    "--target-youngs-modulus", "inf", "--v0", str(SPEED),
+]  # fmt: skip
+#: Angles (deg) on both sides of the rigid-body sliding threshold tan(theta) = 3.5 mu (1 + e)
+#: (32.5 deg): rolling (10, 20) and gross sliding (>= 40).
+ANGLES = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0])
+
+
+@pytest.fixture(scope="module")
+def data():
+    """e_t(theta) made by the oblique solve with mu = 0.092 (noise-free)."""
+    out = oblique_impact(SPEED, jnp.asarray(ANGLES), MU, restitution=E, **AL2O3)
+    assert np.all(np.asarray(out.converged))
+    return np.asarray(out.tangential_restitution)
+
+
+@pytest.fixture(scope="module")
+def fitted(data):
+    return fit_friction(ANGLES, data, speed=SPEED, restitution=E, start=0.3, **AL2O3)
+
+
+def test_recovers_the_friction_of_the_data(fitted):
+    """Noise-free data of a known mu, across the rolling and the gross-sliding range, give mu
+    back from a start three times too large, to the solve's tolerance (1e-10)."""
+    assert fitted.converged
+    assert fitted.names == ("friction",)
+    assert abs(fitted.friction / MU - 1) < 1e-6
+    assert fitted.residual_norm < 1e-8
+    assert fitted.friction_std < 1e-6 * MU
+    assert fitted.history[0] > 1e3 * fitted.history[-1]
+    # Both regimes are in the data: gross sliding well above the threshold, none far below it.
+    assert np.all(fitted.sliding[ANGLES >= 40]) and not np.any(fitted.sliding[ANGLES <= 20])
+    # The Jacobian is the curve's derivative: d e_t/d mu = -(1 + e)/tan(theta) in gross sliding
+    # (rigid body; here to the damped tail's share of the normal impulse, ~1e-4).
+    slide = ANGLES >= 40
+    expected = -(1 + E) / np.tan(np.radians(ANGLES[slide]))
+    np.testing.assert_allclose(fitted.jacobian[slide, 0], expected, rtol=1e-3)
+
+
+def test_gross_sliding_fit_is_the_closed_form():
+    r"""In gross sliding the tangential impulse is mu times the normal one, so for e = 1 (no
+    damping, no tensile tail) $e_t = 1 - \mu c_i$, $c_i = 2/\tan\theta_i$, exactly. The
+    weighted least squares $\min\sum_i (1 - \mu c_i - e_{t,i})^2/\sigma_i^2$ is then solved by
+    $\mu = \sum_i c_i(1 - e_{t,i})/\sigma_i^2 / \sum_i c_i^2/\sigma_i^2$, with the standard error
+    $(\sum_i c_i^2/\sigma_i^2)^{-1/2}$: the fit of perturbed data must equal both."""
+    angles = np.array([40.0, 46.0, 52.0, 58.0, 64.0, 70.0, 76.0, 82.0])
+    c = 2.0 / np.tan(np.radians(angles))
+    noise = 2e-3 * np.array([1, -1, 0.5, -0.5, 1, 0.3, -0.8, 0.2])
+    e_t = 1 - MU * c + noise
+    sigma = 1e-3 * (1 + np.arange(8) / 8)
+    w2 = 1 / sigma**2
+    mu = np.sum(w2 * c * (1 - e_t)) / np.sum(w2 * c**2)
+    fit = fit_friction(angles, e_t, speed=SPEED, restitution=1.0, sigma=sigma, **AL2O3)
+    assert fit.converged and np.all(fit.sliding)
+    assert abs(fit.friction / mu - 1) < 1e-8
+    assert abs(fit.friction_std / np.sum(w2 * c**2) ** -0.5 - 1) < 1e-6
+    np.testing.assert_allclose(fit.tangential_restitution, 1 - mu * c, rtol=0, atol=1e-9)
+
+
+def test_command_line_round_trip(tmp_path, capsys, data, fitted):
+    """`jaxdem fit DATA.csv --fit friction --v0 ... --json` on the data written as angle,e_t
+    (rows shuffled) gives the Python fit's mu and curve."""
+    path = tmp_path / "et.csv"
+    order = [3, 0, 7, 1, 6, 2, 5, 4]
+    rows = "".join(f"{float(ANGLES[i])!r},{float(data[i])!r}\n" for i in order)
+    path.write_text("angle,e_t\n" + rows)
+    argv = ["fit", str(path), "--fit", "friction", "--restitution", str(E), *FLAGS, "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fit"] == "oblique" and out["converged"] is True
+    assert abs(out["parameters"]["friction"]["value"] / MU - 1) < 1e-6
+    assert out["angle"] == sorted(ANGLES.tolist())
+    np.testing.assert_allclose(out["fitted"], fitted.tangential_restitution, rtol=1e-9)
+    assert out["restitution_set"] == E and out["tangential_model"] == "mindlin-rescaled"
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Any solve a refused command reaches fails the test."""
+    import jaxdem.studies
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the command did work before refusing its input")
+
+    for name in ("fit_friction", "oblique_impact", "fit_restitution_curve", "impact"):
+        monkeypatch.setattr(jaxdem.studies, name, forbidden)
+
+
+GOOD = "angle,e_t\n30,0.7\n60,0.9\n"
+REFUSED = [
+    ("angle,e_t,colour\n30,0.7,red\n60,0.9,red\n", [], "unknown column"),
+    ("angle,e\n30,0.7\n60,0.9\n", [], "unknown column"),
+    ("angle,e_t\n30,0.7\n90,0.9\n", [], "column 'angle'"),
+    ("angle,e_t\n-5,0.7\n60,0.9\n", [], "column 'angle'"),
+    ("angle,e_t\n0,0.7\n60,0.9\n", [], "e_t is undefined"),
+    ("angle,e_t\n30,x\n60,0.9\n", [], "column 'e_t'"),
+    (GOOD, ["--fit", "alpha_d"], "friction only"),
+    (GOOD, ["--fit", "friction,stiffness_ratio"], "friction only"),
+    (GOOD, ["--angle", "30"], "--angle"),
+    (GOOD, ["--friction", "0"], "--friction"),
+    (GOOD, ["--adhesion-force", "-1e-7"], "adhesive"),
+    (GOOD, ["--model", "dmt", "--surface-energy", "0.1"], "adhesive"),
+    (GOOD, ["--model", "elastic-plastic"], "plastic"),
+    (GOOD, ["--plot", "x.png"], "--plot"),
+]
+
+
+@pytest.mark.parametrize(("text", "extra", "named"), REFUSED)
+def test_command_line_refusals(tmp_path, capsys, no_work, text, extra, named):
+    """Bad input: one line naming the column or flag, exit status 2, before any solve."""
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    assert main(["fit", str(path), *FLAGS, *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and named in err, err
+
+
+def test_command_line_needs_v0_and_keeps_the_oblique_flags_off_v0_e(tmp_path, capsys, no_work):
+    path = tmp_path / "et.csv"
+    path.write_text(GOOD)
+    assert main(["fit", str(path), *FLAGS[:-2]]) == 2
+    assert "--v0" in capsys.readouterr().err
+    curve = tmp_path / "e.csv"
+    curve.write_text("v0,e\n1,0.5\n2,0.6\n3,0.7\n")
+    assert main(["fit", str(curve), "--friction", "0.3"]) == 2
+    assert "angle,e_t curve only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        (dict(fit=("stiffness_ratio",)), "stiffness_ratio"),
+        (dict(fit=("friction", "friction")), "fit"),
+        (dict(angle_deg=np.array([0.0, 30.0, 60.0])), "angle_deg"),
+        (dict(angle_deg=np.array([30.0, 60.0, 95.0])), "angle_deg"),
+        (dict(e_t=np.array([0.7, 0.8])), "angle_deg and e_t"),
+        (dict(start=0.0), "start"),
+        (dict(speed=-1.0), "speed"),
+        (dict(restitution=0.9, alpha_d=0.1), "restitution or alpha_d"),
+        (dict(sigma=0.0), "sigma"),
+    ],
+)
+def test_python_refusals(change, named):
+    """Bad input to `fit_friction`: a ValueError naming the parameter, before any solve."""
+    angles, e_t = np.array([20.0, 40.0, 60.0]), np.array([0.7, 0.8, 0.9])
+    kwargs = {"angle_deg": angles, "e_t": e_t, "speed": SPEED, **AL2O3, **change}
+    with pytest.raises(ValueError, match=named):
+        fit_friction(**kwargs)
