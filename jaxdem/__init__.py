@@ -82,6 +82,7 @@ from .studies import critical_sticking_velocity as critical_sticking_velocity
 from .studies import critical_velocity_sensitivity as critical_velocity_sensitivity
 from .studies import fit_friction as fit_friction
 from .studies import fit_restitution_curve as fit_restitution_curve
+from .studies import friction_start as friction_start
 from .studies import impact as impact
 from .studies import invalid_reasons as invalid_reasons
 from .studies import oblique_impact as oblique_impact

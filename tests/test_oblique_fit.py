@@ -77,6 +77,7 @@ def test_gross_sliding_fit_is_the_closed_form():
     mu = np.sum(w2 * c * (1 - e_t)) / np.sum(w2 * c**2)
     fit = fit_friction(angles, e_t, speed=SPEED, restitution=1.0, sigma=sigma, **AL2O3)
     assert fit.converged and np.all(fit.sliding)
+    assert abs(fit.start / mu - 1) < 1e-12  # (the default start is this least squares)
     assert abs(fit.friction / mu - 1) < 1e-8
     assert abs(fit.friction_std / np.sum(w2 * c**2) ** -0.5 - 1) < 1e-6
     np.testing.assert_allclose(fit.tangential_restitution, 1 - mu * c, rtol=0, atol=1e-9)
@@ -84,7 +85,9 @@ def test_gross_sliding_fit_is_the_closed_form():
 
 def test_command_line_round_trip(tmp_path, capsys, data, fitted):
     """`jaxdem fit DATA.csv --fit friction --v0 ... --json` on the data written as angle,e_t
-    (rows shuffled) gives the Python fit's mu and curve."""
+    (rows shuffled) gives the Python fit's mu and curve, from the default start: the
+    gross-sliding estimate, below mu since the rolling impacts lose less tangential velocity
+    than sliding would (1 - e_t < mu (1 + e)/tan(theta))."""
     path = tmp_path / "et.csv"
     order = [3, 0, 7, 1, 6, 2, 5, 4]
     rows = "".join(f"{float(ANGLES[i])!r},{float(data[i])!r}\n" for i in order)
@@ -94,6 +97,7 @@ def test_command_line_round_trip(tmp_path, capsys, data, fitted):
     out = json.loads(capsys.readouterr().out)
     assert out["fit"] == "oblique" and out["converged"] is True
     assert abs(out["parameters"]["friction"]["value"] / MU - 1) < 1e-6
+    assert 0 < out["start"] < MU
     assert out["angle"] == sorted(ANGLES.tolist())
     np.testing.assert_allclose(out["fitted"], fitted.tangential_restitution, rtol=1e-9)
     assert out["restitution_set"] == E and out["tangential_model"] == "mindlin-rescaled"

@@ -39,7 +39,7 @@ def add_fit(sub) -> None:
             "columns v0 (m/s), e and optionally sigma; every point a detaching impact. Or the "
             "friction coefficient to a tangential restitution curve: columns angle (deg), e_t "
             "and optionally sigma, at the speed --v0 (an oblique impact, as jaxdem impact "
-            "--angle), with --friction the starting mu (default 0.3)."
+            "--angle), with --friction the starting mu (default: estimated from the data)."
         ),
     )
     p.add_argument(

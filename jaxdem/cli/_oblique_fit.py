@@ -4,9 +4,10 @@
 `jaxdem fit DATA.csv --fit friction --v0 SPEED [--friction MU0] [oblique and material flags,
 as `jaxdem impact --angle`] [--json]`. DATA has a header with the columns `angle` (degrees from
 the normal, in (0, 90)) and `e_t` (V'_t/V_t of the centre), and optionally `sigma` (the standard
-error of e_t); `--v0` is the speed of the centre, `--friction` the starting value of mu (default
-`START`). The fit is `jaxdem.fit_friction` (Levenberg-Marquardt, a forward-mode Jacobian of the
-oblique solve, Gauss-Newton errors). Refused before any fitting (exit status 2, one line): other
+error of e_t); `--v0` is the speed of the centre, `--friction` the starting value of mu
+(default: the rigid-body gross-sliding estimate from the data, `jaxdem.friction_start`). The
+fit is `jaxdem.fit_friction` (Levenberg-Marquardt, a forward-mode Jacobian of the oblique
+solve, Gauss-Newton errors). Refused before any fitting (exit status 2, one line): other
 columns, a parameter other than friction, an angle outside (0, 90), a missing --v0, --angle (the
 angles are the file's), and an adhesive or plastic normal law (as `jaxdem impact --angle`).
 """
@@ -23,8 +24,6 @@ from ._common import UserError
 
 #: The columns of an oblique curve (`sigma` optional).
 COLUMNS = ("angle", "e_t", "sigma")
-#: The starting friction coefficient without `--friction`.
-START = 0.3
 
 
 def is_angle_curve(path: str) -> bool:
@@ -115,10 +114,10 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
         raise UserError("--angle is not taken by an angle,e_t fit: the angles are the file's")
     if args.v0 is None:
         raise UserError("an angle,e_t fit needs --v0 SPEED (the speed of the centre, m/s)")
-    start = START if args.friction is None else args.friction
-    if not (math.isfinite(start) and start > 0):
+    start = args.friction
+    if start is not None and not (math.isfinite(start) and start > 0):
         raise UserError(f"--friction (the starting mu) must be > 0, got {start:g}")
-    args.friction = start
+    args.friction = 0.0 if start is None else start  # (checked by oblique_setup; not solved)
     angle, e_t, sigma = read_angle_curve(args.data)
     if len(angle) < 2:
         raise UserError(f"{args.data}: {len(angle)} point for 1 parameter: a fit needs more")
@@ -147,7 +146,7 @@ def _report(args, fit, a, e, kwargs: dict, settings: dict, params) -> None:
                 "fit": "oblique",
                 "parameters": {"friction": {"value": fit.friction, "std": fit.friction_std}},
                 "v0": args.v0,
-                "start": args.friction,
+                "start": fit.start,
                 "angle": [float(x) for x in a],
                 "e_t": [float(x) for x in e],
                 "fitted": [json_number(x) for x in fit.tangential_restitution],
@@ -167,7 +166,9 @@ def _report(args, fit, a, e, kwargs: dict, settings: dict, params) -> None:
         f"fit of {len(a)} points ({args.data}), oblique impact at |V| = {args.v0:g} m/s "
         f"({settings['normal_law']}, {settings['tangential_model']})"
     )
-    print(f"  {'friction':16s} {fit.friction: .6g} +- {fit.friction_std:.2g}")
+    print(
+        f"  {'friction':16s} {fit.friction: .6g} +- {fit.friction_std:.2g} (from {fit.start:.4g})"
+    )
     rms = float(np.sqrt(np.mean(residuals**2)))
     print(f"  residuals        rms {rms:.3g}, largest {float(np.max(np.abs(residuals))):.3g}")
     print(f"  sliding          {int(np.sum(fit.sliding))} of {len(a)} impacts (gross sliding)")

@@ -10,6 +10,10 @@ is `jax.jacfwd`'s, one tangent per fitted parameter (`_with_jacobian`), and the 
 uncertainty is $\mathrm{cov}(\mu) \approx s^2 (J^\top J)^{-1}$, $s^2 = \sum r_i^2/(n-k)$.
 
 $\mu > 0$ is fitted in log form, $\mu = \mu_0 e^{u}$ ($u$ starts at 0), which keeps it positive.
+The default start $\mu_0$ is the rigid-body gross-sliding estimate from the data (`friction_start`),
+which lies below $\mu$ where impacts roll: from there Levenberg–Marquardt descends onto $\mu$,
+whereas from a start far above it (on the plateau where every impact sticks until the end and
+$e_t$ barely moves with $\mu$) it can run off to large $\mu$ (then `converged` is False).
 Data that cannot determine $\mu$ are refused: $\theta = 0$ ($V_t = 0$: $e_t$ undefined), and data
 whose $e_t$ does not move with $\mu$ at the start (every impact sticking throughout: $e_t$ is
 then independent of $\mu$).
@@ -30,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from .._params import check_value, damping_from_restitution
+from .._params import check_value, damping_from_restitution, restitution_from_damping
 from .._runtime.threads import lane_bucket, pad
 from ..contact import tangential_law
 from ._curve_fit import CURVE_ATOL, CURVE_RTOL, _with_jacobian
@@ -48,12 +52,14 @@ OBLIQUE_NOT_FITTABLE = {
 #: The largest $|\partial e_t/\partial\ln\mu|$ (weighted) at the start below which the data
 #: cannot determine $\mu$.
 UNDETERMINED = 1e-12
+#: The smallest default start (`friction_start`).
+MIN_START = 1e-4
 
 
 class FrictionFit(NamedTuple):
     r"""Result of `fit_friction` (SI units; angles in degrees).
 
-    - `friction`: the fitted $\mu$; `friction_std`: its 1-sigma uncertainty from the
+    - `friction`: the fitted $\mu$; `start`: the $\mu_0$ it started from; `friction_std`: its 1-sigma uncertainty from the
       Gauss–Newton covariance $s^2(J^\top J)^{-1}$, $s^2 = \sum r^2/(n-k)$ (or 1 if the data's
       error `sigma` is given); `names`, `values`, `std`, `covariance`: the same for every fitted
       parameter (so far `("friction",)`);
@@ -68,6 +74,7 @@ class FrictionFit(NamedTuple):
 
     friction: float
     friction_std: float
+    start: float
     names: tuple[str, ...]
     values: np.ndarray
     std: np.ndarray
@@ -134,6 +141,19 @@ def _fit_mu(law, max_iter, mu0, angle, e_data, weights, speed, material):
     return mu, jac_u / mu, j0, curve, sliding, solved, final, hist, n  # (d mu/du = mu)
 
 
+def friction_start(angle_deg: Any, e_t: Any, restitution: float, weights: Any = 1.0) -> float:
+    r"""The rigid-body gross-sliding estimate of $\mu$ from a curve $e_t(\theta)$: the least
+    squares of $e_t = 1 - \mu c_i$, $c_i = (1+e)/\tan\theta_i$ (Thornton, Cummins & Cleary 2013;
+    docs/model.md §9.6), $\hat\mu = \sum_iw_i^2c_i(1 - e_{t,i})/\sum_iw_i^2c_i^2$, at least
+    `MIN_START`. Exact where every impact slides; where one rolls, $1 - e_{t,i} < \mu c_i$ (it
+    loses less tangential velocity than sliding would), so $\hat\mu$ lies below $\mu$."""
+    a = np.radians(np.asarray(angle_deg, dtype=float))
+    c = (1.0 + restitution) / np.tan(a)
+    w2 = np.broadcast_to(np.asarray(weights, dtype=float), c.shape) ** 2
+    mu = np.sum(w2 * c * (1.0 - np.asarray(e_t, dtype=float))) / np.sum(w2 * c**2)
+    return float(max(mu, MIN_START)) if np.isfinite(mu) else MIN_START
+
+
 def _check_fit(fit: Any) -> tuple[str, ...]:
     fit = tuple(fit)
     if not fit or any(n not in OBLIQUE_FITTABLE for n in fit) or len(set(fit)) != len(fit):
@@ -191,7 +211,7 @@ def fit_friction(
     inertia_factor: Any = 0.4,
     tangential: Any = None,
     fit: tuple[str, ...] = ("friction",),
-    start: float = 0.3,
+    start: float | None = None,
     sigma: Any = None,
     max_iter: int = 60,
 ) -> FrictionFit:
@@ -200,7 +220,8 @@ def fit_friction(
     incidence angles `angle_deg` (degrees from the normal, in $(0, 90)$), all at the speed
     `speed` $|V|$ (m/s) with spin `omega0` (rad/s). The material and the normal damping
     (`restitution` or `alpha_d`), `tangential` law and `inertia_factor` are
-    `oblique_impact_components`'s. `start`: the starting $\mu > 0$ (fitted in log form).
+    `oblique_impact_components`'s. `start`: the starting $\mu > 0$ (fitted in log form); None:
+    `friction_start` of the data.
 
     Minimises $\tfrac12\sum_i w_i^2(e_t(\theta_i) - e_{t,i})^2$ by Levenberg–Marquardt
     (`optimistix`; forward-mode Jacobian, at most `max_iter` iterations); `sigma` (a number or
@@ -215,7 +236,6 @@ def fit_friction(
     if not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     a, e = _data(angle_deg, e_t, len(fit))
-    check_value("start", start, lambda m: m > 0, "> 0 (friction, fitted in log form)")
     check_value("speed", speed, lambda v: v > 0, "> 0 m/s")
     check_value("omega0", omega0, lambda w: np.isfinite(w), "finite (rad/s)")
     nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
@@ -228,6 +248,9 @@ def fit_friction(
         w = 1.0 / sig
     else:
         w = np.ones_like(e)
+    if start is None:
+        start = friction_start(a, e, float(restitution_from_damping(alpha_d)), w)
+    check_value("start", start, lambda m: m > 0, "> 0 (friction, fitted in log form)")
     law = tangential_law(tangential)
     dtype = jnp.result_type(float)
     material = {
@@ -273,6 +296,7 @@ def fit_friction(
     return FrictionFit(
         friction=float(mu[0]),
         friction_std=float(std[0]),
+        start=float(start),
         names=fit,
         values=mu,
         std=std,
