@@ -338,14 +338,8 @@ def test_thornton_ning_adhesive_limits(af):
     assert np.all(np.asarray(both.yielded))
     ke0 = 0.5 * m * np.asarray(v0) ** 2
     assert np.all(np.abs(np.asarray(both.energy_damping)) < 1e-8 * ke0)  # undamped
-    # The diffrax reference agrees with Gear, damped (five impacts: the program above).
-    damped = af._replace(alpha_d=jnp.asarray(0.1))
-    v_fast = jnp.asarray(v_s * np.array([5.0, 7.0, 10.0, 14.0, 20.0]))
-    gear = jaxdem.impact(damped, v_fast, "thornton-ning")
-    ref = jaxdem.impact(damped, v_fast, "thornton-ning", solver="diffrax")
-    assert np.all(np.asarray(gear.status) == jaxdem.DETACHED)
-    np.testing.assert_array_equal(gear.status, ref.status)
-    np.testing.assert_allclose(gear.restitution, ref.restitution, rtol=1e-5)
+    # (Gear against the diffrax reference for this law: tests/test_thornton_ning.py, at the
+    # sticking threshold by both criteria and strongly damped.)
 
 
 def test_compare_cli(af, tmp_path, capsys):

@@ -20,8 +20,10 @@ def central_difference(f, p, name, rel=1e-5):
     return (f(p._replace(**{name: x + d})) - f(p._replace(**{name: x - d}))) / (2 * d)
 
 
-@pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
-def test_gradients_of_restitution_and_max_overlap_match_central_differences(model):
+def test_gradients_of_restitution_and_max_overlap_match_central_differences():
+    """`sensitivities` of e and h_max w.r.t. every fitted parameter against central differences,
+    on the elastic-plastic model (at 1 m/s it yields: every branch of the law is differentiated)."""
+    model = "elastic-plastic"
     p = jaxdem.limestone(alpha_d=0.3)
     v0 = 1.0
     for quantity in ["restitution", "max_overlap"]:

@@ -396,8 +396,11 @@ def test_parts_are_dealt_and_gathered_back_in_order(monkeypatch):
     np.testing.assert_array_equal(blocks[1]["pair"], np.stack([lanes[41:], -lanes[41:]], 1))
 
 
-@pytest.mark.parametrize("model", ["elastic", "elastic-plastic"])
-def test_grad_of_restitution_matches_central_difference(model):
+def test_grad_of_restitution_matches_central_difference():
+    """`jax.grad` w.r.t. every differentiated parameter and v0, against central differences, on
+    the elastic-plastic model (the elastic model's derivative is checked against its closed form
+    and a central difference in `test_transforms.py`)."""
+    model = "elastic-plastic"
     p = jaxdem.limestone(alpha_d=0.3)
     v0 = 1.0
 
@@ -405,8 +408,7 @@ def test_grad_of_restitution_matches_central_difference(model):
         return jaxdem.impact(q, v, model).restitution
 
     grads, dv = jax.grad(e_of, argnums=(0, 1))(p, v0)
-    checked = ["alpha_d"] if model == "elastic" else list(DIFFERENTIATED)
-    for name in checked:
+    for name in DIFFERENTIATED:
         x = float(getattr(p, name))
         d = 1e-5 * abs(x)
         plus = float(e_of(p._replace(**{name: x + d}), v0))
