@@ -297,3 +297,31 @@ def test_property_physical_range(theta, mu, speed):
     assert momentum == pytest.approx(vt, rel=1e-9, abs=1e-12 * speed)
     if theta > 0:
         assert 3.0 / 7.0 - 1e-9 <= out.tangential_restitution[0] <= 1.0 + 1e-9
+
+
+def test_float32_decides_what_float64_decides():
+    """With JAX's x64 mode off the solve runs in float32 (its dimensionless form keeps the numbers
+    of order one). On test 4's angles, above and below the sliding threshold, every impact it
+    calls converged decides sliding as float64 does, with e_t and omega' within 3e-4 (measured:
+    up to 1.1e-4, at 10 deg) and e within 1e-4 (the solver's tolerance follows the dtype); an
+    impact whose event it cannot locate to its float32 tolerance is marked unconverged, never
+    returned as converged (seen at 10 deg in some batches: docs/model.md §9.8)."""
+    angles = np.array([10.0, 25.0, 40.0, 60.0, 85.0])
+    th = np.radians(angles)
+    m = co.material(co.TESTS[4]["materials"][0])
+    kw = dict(restitution=0.98, radius=2.5e-3)
+    kw |= {k: m[k] for k in ("youngs_modulus", "poisson_ratio", "density")}
+    out64 = oblique_impact_components(3.9 * np.cos(th), 3.9 * np.sin(th), 0.092, **kw)
+    with jax.enable_x64(False):
+        vn, vt = (jnp.asarray(3.9 * f(th), jnp.float32) for f in (np.cos, np.sin))
+        out32 = oblique_impact_components(vn, vt, 0.092, **kw)
+    assert out32.tangential_restitution.dtype == jnp.float32
+    assert bool(np.all(out64.converged))
+    assert not out64.sliding[0] and out64.sliding[-1]  # both regimes are in the test
+    ok = np.asarray(out32.converged)
+    assert ok.sum() >= 4, ok
+    np.testing.assert_array_equal(np.asarray(out32.sliding)[ok], np.asarray(out64.sliding)[ok])
+    for field, rtol in (("tangential_restitution", 3e-4), ("angular_velocity", 3e-4),
+                        ("normal_restitution", 1e-4)):  # fmt: skip
+        a, b = np.asarray(getattr(out32, field))[ok], np.asarray(getattr(out64, field))[ok]
+        np.testing.assert_allclose(a, b, rtol=rtol, err_msg=field)
