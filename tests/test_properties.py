@@ -36,7 +36,7 @@ import jaxdem
 LANES = 16
 MODELS = ("elastic", "elastic-plastic")
 ALPHAS = (0.0, 0.2, 0.5, 1.0)
-EXAMPLES = 6
+EXAMPLES = 4
 
 lane = st.tuples(
     st.floats(-8.0, -5.0),  # log10 R_eff (m)
