@@ -304,8 +304,8 @@ def test_float32_decides_what_float64_decides():
     of order one). On test 4's angles, above and below the sliding threshold, every impact it
     calls converged decides sliding as float64 does, with e_t and omega' within 3e-4 (measured:
     up to 1.1e-4, at 10 deg) and e within 1e-4 (the solver's tolerance follows the dtype); an
-    impact whose event it cannot locate to its float32 tolerance is marked unconverged, never
-    returned as converged (seen at 10 deg in some batches: docs/model.md §9.8)."""
+    impact whose stick-slip sequence float32 cannot follow is marked unconverged, never returned
+    as converged (seen at 7.7 deg: docs/model.md §9.8)."""
     angles = np.array([10.0, 25.0, 40.0, 60.0, 85.0])
     th = np.radians(angles)
     m = co.material(co.TESTS[4]["materials"][0])

@@ -61,8 +61,10 @@ MAX_STEPS = 4096
 BISECTIONS = 64
 #: Overlap (in units of $\delta_{max}$) below which a contact entering the free mode has ended.
 END_OVERLAP = 1e-9
-#: How far below zero a guard may be at a located event (rounding of the root find).
-LOCATED = 1e-6
+#: How far below zero a guard may be at a located event (rounding of the root find), float64;
+#: in float32 `LOCATED_32` (the guards' terms are of order one, their rounding ~1e-6 and, near
+#: first contact where the Tsuji terms grow as delta^(-3/4), more).
+LOCATED, LOCATED_32 = 1e-6, 1e-4
 #: The value at which a transition guard that started a mode at zero is armed (`_guards`).
 ARM = 1e-9
 
@@ -261,7 +263,8 @@ def _phase(y0: Array, ctx: Array, p: ObliqueCoefficients):
     y = jnp.where(event, y_hit, sol.ys[-1])
     g = _guards(y, ctx, p)
     # An event is where one guard reached zero and none is below it (else: not converged).
-    hit = event & (jnp.min(g) > -LOCATED)
+    located = LOCATED if jnp.finfo(y.dtype).bits >= 64 else LOCATED_32
+    hit = event & (jnp.min(g) > -located)
     # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force:
     # mu F_n and |F_t| both 0) the contact's tangential part ends, not a slip.
     receding = y[1] < 0
