@@ -24,6 +24,7 @@ from .._params import (
     yield_overlap,
 )
 from ..io import limestone
+from ..plot import plot_fig5, save_figure
 from ..studies import DEFAULT_STEPS_PER_CONTACT, DETACHED, STATUS_NAMES, VcsStatus, impact
 from ._experiments import (
     PAPER_ALPHAS,
@@ -44,15 +45,7 @@ from ._experiments import (
 XI_HEADING = "## The restitution table: α_d ↔ ξ"
 
 
-def pyplot():
-    from ..plot import pyplot
-
-    return pyplot()
-
-
 def _save(fig, out: pathlib.Path, name: str) -> str:
-    from ..plot import save_figure
-
     save_figure(fig, str(out / name))
     return name
 
@@ -111,8 +104,6 @@ def _parameters_section(settings: Settings) -> tuple[str, dict]:
 
 
 def _fig5_section(settings: Settings, out: pathlib.Path) -> tuple[str, dict]:
-    from ..plot import plot_fig5
-
     d = fig5_data(settings.fig5_radii, settings.fig5_alphas, settings.fig5_rtol)
     fig = plot_fig5(d, mark=(V_FAST, "2 m/min"))
     name = _save(fig, out, "fig5_critical_sticking_velocity.png")

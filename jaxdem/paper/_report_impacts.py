@@ -15,6 +15,7 @@ from .._params import (
     yield_overlap,
 )
 from ..io import limestone
+from ..plot import pyplot
 from ..studies import DETACHED, STATUS_NAMES, STUCK
 from ._experiments import (
     PAPER_ALPHAS,
@@ -36,7 +37,7 @@ from ._experiments import (
     _velocity,
     ringing,
 )
-from ._report import _save, pyplot
+from ._report import _save
 
 
 class _Impacts(NamedTuple):
