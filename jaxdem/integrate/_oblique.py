@@ -203,6 +203,11 @@ def _tolerance(dtype) -> float:
     return 1e-10 if jnp.finfo(dtype).bits >= 64 else 1e-6
 
 
+def _located(dtype) -> float:
+    """How far below zero a guard may be at a located event, for `dtype` (`LOCATED`)."""
+    return LOCATED if jnp.finfo(dtype).bits >= 64 else LOCATED_32
+
+
 def _diffeqsolve(y0, ctx, p, t1, event: bool):
     import diffrax  # on first use: diffrax takes a third of a second to import
 
@@ -263,8 +268,7 @@ def _phase(y0: Array, ctx: Array, p: ObliqueCoefficients):
     y = jnp.where(event, y_hit, sol.ys[-1])
     g = _guards(y, ctx, p)
     # An event is where one guard reached zero and none is below it (else: not converged).
-    located = LOCATED if jnp.finfo(y.dtype).bits >= 64 else LOCATED_32
-    hit = event & (jnp.min(g) > -located)
+    hit = event & (jnp.min(g) > -_located(y.dtype))
     # Ties go to the ends (receding): where the cap vanishes with F_n (no tangential force:
     # mu F_n and |F_t| both 0) the contact's tangential part ends, not a slip.
     receding = y[1] < 0
