@@ -1,7 +1,8 @@
 """`jaxdem reproduce --benchmark chung-ooi --smoke`: every figure, and a REPORT.md whose table
 rows agree with the closed forms where the physics says they must — checked against this file's
 own transcription of the closed forms (Hertz; the rigid-body oblique impact, Thornton, Cummins &
-Cleary 2013; test 7's no-slip answer), on the numbers of the tables.
+Cleary 2013; test 7's no-slip answer; test 8's pair, against its rigid body and test 6), on the
+numbers of the tables.
 
 One smoke run (a few points per test, one compiled program of 16 lanes) for the module.
 """
@@ -22,7 +23,7 @@ from jaxdem.io import OWNER_MARKER
 from jaxdem.paper import _chung_ooi as co
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-FIGURES = tuple(f"chung_ooi_test{n}.png" for n in range(1, 8))
+FIGURES = tuple(f"chung_ooi_test{n}.png" for n in range(1, 9))
 J = 0.4  # solid sphere, I = j m R^2
 
 
@@ -86,7 +87,7 @@ def test_figures_and_report_written(report_dir):
 
 
 def test_every_test_runs_both_materials(tables):
-    assert sorted(tables) == list(range(1, 8))
+    assert sorted(tables) == list(range(1, 9))
     for number, rows in tables.items():
         assert {r["material"] for r in rows} == set(co.TESTS[number]["materials"]), number
 
@@ -207,6 +208,88 @@ def test_no_slip_test_7(tables):
         expected = row["x"] if row["quantity"].startswith("ω") else 0.0
         assert row["jaxdem"] == expected and row["closed"] == expected, row
         assert row["verdict"] == "agrees"
+
+
+def _by_quantity(rows: list[dict]) -> dict:
+    """(material, abscissa) -> quantity -> row."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault((r["material"], r["x"]), {})[r["quantity"]] = r
+    return out
+
+
+def test_rigid_pair_closed_form():
+    """The pair's rigid body: the slip changes by (1 + 1/j*) J/m*, 1/(j* m*) = 1/(j1 m1) +
+    1/(j2 m2); for j1 = j2 its -V'_c/V_c is the sphere on a flat's for any masses, and sphere 1's
+    spin tends to it as m2/m1 grows."""
+    mu, e, vn = 0.4, 0.5, 0.2
+    for tan in (0.5, 5.0):  # rolling, gross sliding (threshold 3.5 mu (1+e) = 2.1)
+        flat = co.rigid_oblique(vn, 0.0, vn * tan, mu, e)
+        for ratio in (1.0, 125_000.0):
+            pair = co.rigid_pair(vn, vn * tan, mu, e, ratio)
+            assert float(pair.contact_velocity) == pytest.approx(
+                float(flat.contact_velocity), rel=1e-12, abs=1e-15
+            )
+        far = co.rigid_pair(vn, vn * tan, mu, e, 1e12)
+        assert float(far.rolling_velocity_1) == pytest.approx(
+            float(flat.rolling_velocity), rel=1e-11
+        )
+    # j1 != j2: j* from this file's transcription; the slip's change (1 + 1/j*) mu (1+e) V_n.
+    j1, j2, m2 = 0.4, 2 / 3, 3.0
+    j_star = 1 / ((m2 / (1 + m2)) * (1 / j1 + 1 / (j2 * m2)))
+    tan = 10.0  # sliding for either j
+    pair = co.rigid_pair(vn, vn * tan, mu, e, m2, (j1, j2))
+    assert float(pair.contact_velocity) == pytest.approx(
+        -vn * tan + (1 + 1 / j_star) * mu * (1 + e) * vn, rel=1e-12
+    )
+
+
+def test_large_sphere_test_8(tables):
+    """Test 6's sphere (mu = 0.4, e = 0.5, R1 = 0.1) on a sphere 5 R1, 1000 times denser (m2/m1 =
+    125 000), x = psi = 3.5 mu (1+e)/tan(theta). Rigid body (j* = j = 0.4): -V'_c/V_c = psi - 1 in
+    gross sliding (psi < 1), 0 rolling; jaxdem's friction impulse exceeds it by the tensile tail
+    as in test 6 (0 < eps <= 4 %). In every regime the slip's change is (1 + 1/j) J/m*
+    (1 - V'_c/V_c = (1 + j)(m1/m*)(1 - omega'_1/omega_0)); beside test 6 (the same dimensionless
+    impact) -V'_c/V_c agrees to 1e-9, the spin lost is smaller by exactly m1/(m1 + m2), the
+    contact lasts ((m*/m1) 2 sqrt(1.2))^(2/5) times longer (E* halved, R* = 5R/6); sphere 1's
+    angular momentum about the contact point and the pair's momentum are conserved."""
+    mu, e = 0.4, 0.5
+    light = 1 / (1 + 125_000)  # m1/(m1 + m2)
+    keep = 1 - light  # m*/m1
+    six = {(r["material"], round(r["x"])): r for r in tables[6] if r["quantity"] == "ω'/ω₀"}
+    sliding = 0
+    for (material, x), q in _by_quantity(tables[8]).items():
+        # The table's x has 6 digits; its angles are whole degrees, as test 6's.
+        theta = round(math.degrees(math.atan(3.5 * mu * (1 + e) / x)))
+        tan = math.tan(math.radians(theta))
+        psi = 3.5 * mu * (1 + e) / tan
+        assert x == pytest.approx(psi, rel=1e-5)
+        c, w = q["−V'_c/V_c"], q["ω'₁/ω₀"]
+        if psi < 1:
+            assert c["closed"] == pytest.approx(psi - 1, rel=1e-8)
+            assert w["closed"] == pytest.approx(1 - keep * 2.5 * mu * (1 + e) / tan, rel=1e-8)
+            eps = (c["jaxdem"] + 1) / psi - 1
+            assert 0 < eps <= 0.04 and c["verdict"] == w["verdict"] == "differs (b)", q
+            sliding += 1
+        else:
+            assert c["closed"] == 0 and w["closed"] == pytest.approx(1 - keep / 1.4, rel=1e-8)
+            assert {c["verdict"], w["verdict"]} <= {"agrees", "differs (a)"}
+        # The slip's change is (1 + 1/j) J / m*, whatever the regime.
+        assert 1 + c["jaxdem"] == pytest.approx(1.4 / keep * (1 - w["jaxdem"]), rel=1e-8)
+        same, lost = q["−V'_c/V_c, test 6"], q["1 − ω'₁/ω₀, test 6"]
+        assert same["jaxdem"] == c["jaxdem"] and same["difference"] <= 1e-9, same
+        assert lost["jaxdem"] == pytest.approx(1 - w["jaxdem"], abs=1e-9)
+        assert (lost["closed"] - lost["jaxdem"]) / lost["closed"] == pytest.approx(light, abs=1e-8)
+        if (material, theta) in six:  # test 6's own run (oblique_impact_components)
+            w6 = six[(material, theta)]["jaxdem"]
+            assert 1 - w["jaxdem"] == pytest.approx(keep * (1 - w6), rel=1e-8)
+        tc = (keep * 2 * math.sqrt(1.2)) ** 0.4
+        _check(q["t_c/t_c,6"], tc, 1e-9)
+        _check(q["L'₁/L₁, L₁ = v₁t + jR₁ω₁"], 1.0, 1e-9)
+        _check(q["‖Δp‖/(m₁V_n)"], 0.0, 1e-9)
+        for r in (same, lost):
+            assert r["verdict"] == "agrees", r
+    assert sliding >= 2
 
 
 def test_command_line_contract(report_dir, tmp_path):

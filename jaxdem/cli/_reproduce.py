@@ -3,7 +3,7 @@
 `jaxdem reproduce --out DIR` regenerates every result of the paper (Figs. 2–5, the restitution
 table, the Gear-against-diffrax agreement) as PNG files and `DIR/REPORT.md`;
 `jaxdem reproduce --benchmark chung-ooi --out DIR` runs the Chung & Ooi (2011) benchmark suite
-instead (tests 1–7: figures, `chung_ooi_results.csv` and `DIR/REPORT.md`). `--smoke` runs tiny
+instead (tests 1–8: figures, `chung_ooi_results.csv` and `DIR/REPORT.md`). `--smoke` runs tiny
 grids (CI). The output folder is jaxdem's own (its marker): an existing one is refused without
 `--overwrite`, one jaxdem did not write always. Bad input: one line on stderr, exit status 2.
 """
@@ -17,7 +17,7 @@ from ._common import add_overwrite_argument
 #: `--benchmark`: the report each one writes.
 BENCHMARKS = {
     "paper": "Jasevicius, Kacianauskas & Tomas (2009), the paper jaxdem reproduces (default)",
-    "chung-ooi": "Chung & Ooi (2011), the DEM benchmark suite at particle impact level, tests 1-7",
+    "chung-ooi": "Chung & Ooi (2011), the DEM benchmark suite at particle impact level, tests 1-8",
 }
 
 
@@ -30,7 +30,7 @@ def add_reproduce(sub) -> None:
             "Regenerate every result of Jasevicius, Kacianauskas & Tomas (2009): Figs. 2-4 "
             "(impacts at R_eff = 0.3 um), Fig. 5 (critical sticking velocity), the restitution "
             "table and the Gear-against-diffrax agreement, as PNG files and DIR/REPORT.md. "
-            "With --benchmark chung-ooi: the Chung & Ooi (2011) suite's tests 1-7 instead, "
+            "With --benchmark chung-ooi: the Chung & Ooi (2011) suite's tests 1-8 instead, "
             "each test's figure beside its Hertz or rigid-body closed form and a table saying "
             "where jaxdem agrees and where and why it differs."
         ),

@@ -7,7 +7,7 @@ r"""The paper's experiments: Jasevičius, Kačianauskas & Tomas (2009), reproduc
 - `ringing(params, v0)`: impacts continued past sticking, for Figs. 3–4;
 - the paper's values: `V_SLOW`, `V_FAST` (2 mm/min, 2 m/min), `R_PAPER`, `PAPER_ALPHAS`,
   `PAPER_XI`, `MM_PER_MIN`;
-- `chung_ooi_report(out_dir)`: the Chung & Ooi (2011) benchmark suite, tests 1–7, as figures
+- `chung_ooi_report(out_dir)`: the Chung & Ooi (2011) benchmark suite, tests 1–8, as figures
   and `REPORT.md` (`jaxdem reproduce --benchmark chung-ooi`); its materials, set-ups and
   closed forms are `jaxdem.paper._chung_ooi`.
 """

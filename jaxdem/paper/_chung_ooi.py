@@ -7,8 +7,8 @@ that implement the suite read them (Kratos DEMApplication's `DEM3D_chung_ooi_tes
 test scripts, PySPH's `chung_test_*` examples); docs/model.md §9 lists them and the choices.
 
 The closed forms (SI units): Hertz (tests 1–2) and the rigid-body oblique impact of a sphere
-with $I = jmR^2$ on a flat (tests 4–6; Thornton, Cummins & Cleary 2013, eqs. 14–18), and test
-7's no-slip answer.
+with $I = jmR^2$ on a flat (tests 4–6; Thornton, Cummins & Cleary 2013, eqs. 14–18), test
+7's no-slip answer, and the rigid-body impact of a pair (test 8: `rigid_pair`).
 """
 
 from __future__ import annotations
@@ -56,6 +56,10 @@ TESTS: dict[int, dict[str, Any]] = {
     7: {"what": "two spheres, spins so the contact points move together", "radius": 0.1,
         "speed": 0.2, "friction": 0.4, "restitution": 0.5,
         "materials": ("aluminium-alloy", "copper")},
+    8: {"what": "test 6 against a much larger sphere: radius 5R, density 1000 times, at rest",
+        "radius": 0.1, "radius_ratio": 5.0, "density_ratio": 1000.0, "normal_velocity": 0.2,
+        "friction": 0.4, "restitution": 0.5, "angle_range": (5.0, 85.0),
+        "materials": ("aluminium-alloy-oblique", "nylon")},
 }  # fmt: skip
 
 
@@ -103,7 +107,7 @@ def hertz_contact_time(mass: Any, r_eff: Any, e_eff: Any, speed: Any) -> Any:
 
 
 # ----------------------------------------------------------------------------------------------
-# The rigid-body oblique impact (tests 4-6) and test 7.
+# The rigid-body oblique impact (tests 4-6), test 7 and the pair of test 8.
 
 
 class RigidOblique(NamedTuple):
@@ -149,6 +153,50 @@ def rigid_oblique(
     vt = jnp.where(sliding, tangential_velocity - s * impulse, roll)
     rw = jnp.where(sliding, rolling_velocity + s * impulse / inertia_factor, roll)
     return RigidOblique(vt, rw, vt - rw, sliding)
+
+
+class RigidPair(NamedTuple):
+    r"""The rigid-body answer of a pair (SI): the contact points' slip after the impact
+    `contact_velocity` $V'_c$, sphere 1's `rolling_velocity_1` $R_1\omega'_1$ and centre
+    `tangential_velocity_1` $v'_{1t}$, `sliding`."""
+
+    contact_velocity: Any
+    rolling_velocity_1: Any
+    tangential_velocity_1: Any
+    sliding: Any
+
+
+def reduced_pair(mass_1: Any, mass_2: Any, j_1: Any = 0.4, j_2: Any = 0.4) -> tuple[Any, Any]:
+    r"""The pair's $m^* = m_1m_2/(m_1 + m_2)$ and $j^*$, $1/(j^*m^*) = 1/(j_1m_1) + 1/(j_2m_2)$
+    ($j^* = j$ for $j_1 = j_2 = j$, whatever the masses)."""
+    m_star = mass_1 * mass_2 / (mass_1 + mass_2)
+    return m_star, 1.0 / (m_star * (1.0 / (j_1 * mass_1) + 1.0 / (j_2 * mass_2)))
+
+
+def rigid_pair(
+    normal_velocity: Any,
+    rolling_velocity_1: Any,
+    friction: Any,
+    restitution: Any,
+    mass_ratio: Any,
+    inertia_factors: tuple[float, float] = (0.4, 0.4),
+) -> RigidPair:
+    r"""Test 8's rigid body: sphere 1 (spin $R_1\omega_1$ = `rolling_velocity_1`) on sphere 2
+    at rest, without spin, $m_2 = $ `mass_ratio` $\times m_1$, $j_1, j_2$ = `inertia_factors`;
+    both centres without tangential velocity, so $V_c = -R_1\omega_1$
+    (`jaxdem.oblique_impact_pair`'s conventions). The slip changes by
+    $\Delta V_c = (1 + 1/j^*)J/m^*$ for the tangential impulse $J$ on sphere 1, the normal
+    impulse is $P = m^*(1+e)V_n$: the pair is `rigid_oblique` of one sphere with $m^*$, $j^*$
+    (`reduced_pair`), its threshold $|V_c| \ge (1 + 1/j^*)\mu(1+e)V_n$. In gross sliding
+    $-V'_c/V_c = (1 + 1/j^*)\mu(1+e)V_n/|V_c| - 1$; rolling, $V'_c = 0$. For $j_1 = j_2$ this is
+    test 6's answer for any masses (the masses cancel: $J$ and $1/m^*$ scale together); sphere
+    1 itself takes $m^*/m_1$ of the reduced change, $R_1\Delta\omega_1 = -J/(j_1m_1)$,
+    $\Delta v_{1t} = J/m_1$: test 6's as $m_2/m_1 \to \infty$."""
+    j_1, j_2 = inertia_factors
+    m_star, j_star = reduced_pair(1.0, mass_ratio, j_1, j_2)  # in units of m1
+    rel = rigid_oblique(normal_velocity, 0.0, rolling_velocity_1, friction, restitution, j_star)
+    impulse = m_star * rel.tangential_velocity  # J/m1 on sphere 1 (V_t = 0 before)
+    return RigidPair(rel.contact_velocity, rolling_velocity_1 - impulse / j_1, impulse, rel.sliding)
 
 
 def no_slip_answer(tangential_velocity: Any, omega0: Any) -> tuple[Any, Any]:

@@ -1,4 +1,4 @@
-r"""The Chung & Ooi suite's oblique tests 4–7 run by jaxdem beside their rigid-body closed forms
+r"""The Chung & Ooi suite's oblique tests 4–8 run by jaxdem beside their rigid-body closed forms
 (`jaxdem.paper._chung_ooi`): the rows and figure lines of `jaxdem.paper._chung_ooi_runs`.
 
 - Test 4: a sphere on a rigid plane at $|V| = 3.9$ m/s, incidence θ from 5° to 85°: $e_t$ and
@@ -7,6 +7,8 @@ r"""The Chung & Ooi suite's oblique tests 4–7 run by jaxdem beside their rigid
 - Test 6: $V_t = 0$, spin $R\omega_0 = V_n\tan\theta$: $V'_t/V_n$ and $\omega'/\omega_0$.
 - Test 7: two identical spheres whose contact points move together: their spins and
   tangential velocities are unchanged, exactly.
+- Test 8 (`jaxdem.paper._chung_ooi_pair`): test 6 against a much larger sphere, through
+  `jaxdem.oblique_impact_pair`.
 
 The rigid body (Thornton, Cummins & Cleary 2013, eqs. 14–18) slides throughout when
 $|V_c| \ge (1 + 1/j)\mu(1+e)V_n$, else leaves rolling; SI units, angles in degrees.
@@ -19,48 +21,21 @@ import math
 import numpy as np
 
 from . import _chung_ooi as co
+from ._chung_ooi_pair import _pair_large_sphere_test
 from ._chung_ooi_runs import (
-    TENSILE_EXCESS_BOUND,
+    SLIDING,
     TOL_MOMENTUM,
     TOL_SLIDING,
     BenchmarkRun,
-    Line,
     Panel,
     Settings,
+    _add,
     _dense,
     _material,
     _table_mask,
-    row,
     solve,
+    spin_verdicts,
 )
-
-SLIDING = "the rigid-body gross-sliding threshold"
-
-
-def _add(
-    panels,
-    rows,
-    name,
-    x,
-    mask,
-    quantities,
-    explained,
-    converged,
-    fine_x,
-    fine,
-    closed_label="rigid body",
-):
-    """Append `name`'s lines and table rows: `quantities` are (label, jaxdem, closed form,
-    tolerance) over the points `x` (rows where `mask`), the first `len(panels)` also drawn,
-    with `fine` their closed forms over `fine_x`; a quantity past them is in the table only
-    (the angular momentum: no difference there is explained, it must agree)."""
-    for panel, (_, got, _, _), dense in zip(panels, quantities, fine, strict=False):
-        panel.lines.append(Line(x, got, f"jaxdem, {name}", "jaxdem", name))
-        panel.lines.append(Line(fine_x, dense, f"{closed_label}, {name}", "closed", name))
-    for k, (label, got, closed, tol) in enumerate(quantities):
-        why = explained if k < len(panels) else np.full(len(x), None)
-        for i in np.flatnonzero(mask):
-            rows.append(row(name, x[i], label, got[i], closed[i], tol, why[i], converged[i]))
 
 
 def _momentum(out, vt0, rw0, r, j: float = 0.4):
@@ -246,11 +221,7 @@ def _spin_test(s: Settings) -> BenchmarkRun:
             **_material(name, n, radius=r),
         )
         vt_out = np.asarray(out.tangential_velocity)
-        # In gross sliding the friction impulse is jaxdem's V'_t over the rigid body's (V_t = 0).
-        excess = vt_out / np.asarray(rigid.tangential_velocity) - 1.0
-        tail = (excess > 0) & (excess <= TENSILE_EXCESS_BOUND)
-        sliding = np.asarray(rigid.sliding)
-        explained = np.where(sliding, np.where(tail, "b", None), "a")
+        explained = spin_verdicts(vt_out, rigid.tangential_velocity, rigid.sliding)
         quantities = (
             ("V'_t/V_n", vt_out / vn, np.asarray(rigid.tangential_velocity) / vn, TOL_SLIDING),
             (
@@ -364,5 +335,11 @@ def _pair_spin_test(s: Settings) -> BenchmarkRun:
     )
 
 
-#: The suite's tests as jaxdem builds them, in order (test 8 is not built).
-OBLIQUE_TESTS = (_angle_test, _tangential_test, _spin_test, _pair_spin_test)
+#: The suite's oblique tests as jaxdem builds them, in order (test 8: `_chung_ooi_pair`).
+OBLIQUE_TESTS = (
+    _angle_test,
+    _tangential_test,
+    _spin_test,
+    _pair_spin_test,
+    _pair_large_sphere_test,
+)

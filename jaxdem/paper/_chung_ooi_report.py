@@ -3,7 +3,8 @@ per test and `REPORT.md` (an edge module).
 
 Y. C. Chung and J. Y. Ooi, "Benchmark tests for verifying discrete element modelling codes at
 particle impact level", Granular Matter 13 (2011) 643–656. `chung_ooi_report(out_dir)` runs
-tests 1–7 (`jaxdem.paper._chung_ooi_runs`, `_chung_ooi_oblique`) and writes, into `out_dir`:
+its eight tests (`jaxdem.paper._chung_ooi_runs`, `_chung_ooi_oblique`, `_chung_ooi_pair`) and
+writes, into `out_dir`:
 
 - `chung_ooi_test{N}.png`: jaxdem's curve beside the Hertz or rigid-body closed form, both
   materials of the test;
@@ -12,8 +13,7 @@ tests 1–7 (`jaxdem.paper._chung_ooi_runs`, `_chung_ooi_oblique`) and writes, i
 - `REPORT.md`: a table per test saying where jaxdem agrees with the closed form, within what
   tolerance, and where and why it differs; the run's wall time.
 
-Test 8 (two spheres of different sizes with their own spins) is not built (docs/model.md
-§9.7). matplotlib is imported lazily (`jaxdem.plot`); run in float64
+matplotlib is imported lazily (`jaxdem.plot`); run in float64
 (`jax.config.update("jax_enable_x64", True)`, as the command line does).
 """
 
@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ._chung_ooi_oblique import OBLIQUE_TESTS
+from ._chung_ooi_pair import TOL_FINITE_MASS, TOL_SAME
 from ._chung_ooi_runs import (
     FULL,
     REASONS,
@@ -60,6 +61,7 @@ CLOSED_FORMS = {
     5: "rigid body",
     6: "rigid body",
     7: "no slip",
+    8: "rigid body; test 6",
 }
 TOLERANCES = {
     **dict.fromkeys(
@@ -76,6 +78,13 @@ TOLERANCES = {
         "point is conserved: the tangential force acts there)",
     ),
     7: "agrees: exactly (tolerance 0; no tangential force ever acts)",
+    8: "against the pair's rigid body (test 6's: j* = j whatever the masses), −V'_c/V_c and "
+    "ω'₁/ω₀ differ as test 6's do: (a) below the gross-sliding threshold, (b) above it, by the "
+    "tensile tail; beside test 6, run in the same lanes: −V'_c/V_c and t_c/t_c,6 agree within "
+    f"{TOL_SAME:g} (the same dimensionless impact, its contact time scaled by Hertz's m*, R*, "
+    f"E*), the spin lost 1 − ω'₁/ω₀ within {TOL_FINITE_MASS:g} (smaller by m₁/(m₁ + m₂) = "
+    "8.0e-6: the big sphere's finite mass); sphere 1's angular momentum about the contact "
+    f"point and the pair's linear momentum within {TOL_MOMENTUM:g}",
 }
 
 
@@ -116,6 +125,8 @@ def _figure(run: BenchmarkRun, out: pathlib.Path) -> str:
             color = "k" if c is None else f"C{c}"
             if ln.kind == "jaxdem":
                 ax.plot(ln.x, ln.y, "o-", color=color, ms=3.0, lw=0.8, label=label, zorder=3)
+            elif ln.kind == "beside":  # another jaxdem curve: crosses, on jaxdem's points
+                ax.plot(ln.x, ln.y, "x", color=color, ms=5.0, label=label, zorder=4)
             else:  # the closed form: broad and pale, under jaxdem's points
                 ax.plot(ln.x, ln.y, "-", color=color, lw=3.0, alpha=0.3, label=label, zorder=2)
         for v in panel.vlines:
@@ -182,7 +193,6 @@ def _summary(runs: list[BenchmarkRun], timings: dict[str, float]) -> str:
             f"{agree} | {explained} | {len(v) - agree - explained} | "
             f"{timings[f'test {run.number}']:.1f} |"
         )
-    lines.append("| 8 | — | not built | | | | | |")
     return "\n".join(lines) + "\n"
 
 
@@ -218,9 +228,9 @@ def _header(smoke: bool, wall: float, load: tuple[float, float]) -> str:
             "are not stored in this repository as data, so each figure shows jaxdem beside the "
             "closed forms only. (PySPH's examples carry curves digitised from the paper's "
             "figures; their accuracy and licence were not checked, and they are not used.)",
-            "- **Test 8** (two spheres of different sizes, each with its own spin) is **not "
-            "built**: jaxdem's oblique outcome is one sphere on a flat; the pair reduces to it, "
-            "but each sphere's own spin after the impact is not returned yet (docs/model.md §9.7).",
+            "- **Test 8** (test 6's spinning sphere against a sphere 5 times larger and 1000 "
+            "times denser) runs both spheres through `jaxdem.oblique_impact_pair` (docs/model.md "
+            "§9.6, §9.7a), test 6's set-up in the same lanes.",
             f"- Every row, with more digits: `{CSV_NAME}`.",
             "",
         ]
@@ -267,7 +277,7 @@ def _write_csv(path: pathlib.Path, runs: list[BenchmarkRun]) -> None:
 def chung_ooi_report(
     out_dir: str | os.PathLike, smoke: bool = False, progress: bool = True
 ) -> dict[str, Any]:
-    """Run the Chung & Ooi suite's tests 1–7 and write their figures, `chung_ooi_results.csv`
+    """Run the Chung & Ooi suite's tests 1–8 and write their figures, `chung_ooi_results.csv`
     and `REPORT.md` into `out_dir` (created).
 
     `smoke=True` runs a few points per test (CI, seconds). `progress` writes one line per
@@ -295,8 +305,6 @@ def chung_ooi_report(
                 f"chung-ooi: test {run.number}/8 ({run.title}): {run.n_impacts} impacts, "
                 f"{len(run.rows)} rows, {bad} unexplained, {seconds:.1f} s\n"
             )
-    if progress:
-        sys.stderr.write("chung-ooi: test 8/8: not built (docs/model.md §9.7)\n")
     wall = time.perf_counter() - t_start
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     timings["total"] = wall

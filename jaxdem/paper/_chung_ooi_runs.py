@@ -10,12 +10,12 @@ table row compares one quantity with its closed form and gives a verdict:
   closed form is 0);
 - `differs (a)`: below the rigid-body gross-sliding threshold, where a compliant contact is
   not the rigid body (tests 4–6; `REASONS["a"]`);
-- `differs (b)`: test 6's gross sliding, beyond the rigid-body friction impulse by the tensile
+- `differs (b)`: gross sliding of a spinning sphere (tests 6 and 8), beyond the rigid-body friction impulse by the tensile
   tail of the unclipped normal force, within its bound (`REASONS["b"]`);
 - `DIFFERS (unexplained)`, or `NOT CONVERGED`: anything else — a failure, never expected.
 
-Test 8 (two spheres of different sizes, each with its own spin) is not built (docs/model.md
-§9.7). SI units; angles in degrees.
+Test 8 runs its two spheres through `jaxdem.studies.oblique_impact_pair` in the same lanes
+(`in_lanes`). SI units; angles in degrees.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
+import jax
 import numpy as np
 
 from ..studies import oblique_impact_components
@@ -41,6 +42,8 @@ TOL_MOMENTUM = 1e-9
 #: Test 6: the friction impulse beyond the rigid body's that the tensile tail explains
 #: (3.3 % at e = 0.5 in full sliding, docs/model.md §9.2).
 TENSILE_EXCESS_BOUND = 0.04
+
+SLIDING = "the rigid-body gross-sliding threshold"
 
 REASONS = {
     "a": "below the gross-sliding threshold, |V_c| < (1 + 1/j)·μ(1+e)·V_n (tan θ < 3.5μ(1+e) "
@@ -105,7 +108,8 @@ class Row(NamedTuple):
 
 
 class Line(NamedTuple):
-    """A line of a figure: `kind` "jaxdem" (markers) or "closed" (the closed form, dashed)."""
+    """A line of a figure: `kind` "jaxdem" (markers), "closed" (the closed form, broad and
+    pale) or "beside" (another jaxdem curve it is compared with, crosses)."""
 
     x: Any
     y: Any
@@ -158,6 +162,26 @@ _COLUMNS = (
 )
 
 
+def in_lanes(fn: Any, cols: dict[str, np.ndarray]) -> Any:
+    """`fn(chunk)` for every `LANES`-lane chunk of the columns `cols` (1-D, one length; the
+    last chunk padded by repeating its last case), so that every call runs the one compiled
+    program; the outcomes (NamedTuples of arrays, nested or not) joined as numpy arrays."""
+    n = len(next(iter(cols.values())))
+    parts = []
+    for start in range(0, n, LANES):
+        chunk = {}
+        for k, v in cols.items():
+            x = v[start : start + LANES]
+            chunk[k] = np.concatenate([x, np.full(LANES - len(x), x[-1])])
+        parts.append(fn(chunk))
+    return jax.tree.map(lambda *a: np.concatenate([np.asarray(x) for x in a])[:n], *parts)
+
+
+def _components(chunk: dict) -> Any:
+    vn, vt, mu = (chunk.pop(k) for k in ("normal_velocity", "tangential_velocity", "friction"))
+    return oblique_impact_components(vn, vt, mu, **chunk)
+
+
 def solve(**cases: Any) -> Any:
     """Every case (the `_COLUMNS` as arrays or scalars, broadcast) through the `LANES`-lane
     program; an `ObliqueOutcome` of numpy arrays."""
@@ -166,16 +190,7 @@ def solve(**cases: Any) -> Any:
         raise ValueError(f"solve: missing {sorted(missing)}")
     n = max(np.size(v) for v in cases.values())
     cols = {k: np.broadcast_to(np.asarray(v, float), (n,)) for k, v in cases.items()}
-    parts = []
-    for start in range(0, n, LANES):
-        chunk = {}
-        for k, v in cols.items():
-            x = v[start : start + LANES]
-            chunk[k] = np.concatenate([x, np.full(LANES - len(x), x[-1])])
-        vn, vt, mu = (chunk.pop(k) for k in ("normal_velocity", "tangential_velocity", "friction"))
-        parts.append(oblique_impact_components(vn, vt, mu, **chunk))
-    fields = [np.concatenate([np.asarray(p[i]) for p in parts])[:n] for i in range(len(parts[0]))]
-    return type(parts[0])(*fields)
+    return in_lanes(_components, cols)
 
 
 def _material(name: str, n: int, **extra: Any) -> dict:
@@ -217,6 +232,42 @@ def _table_mask(curve: Any, table: Any) -> np.ndarray:
 def _dense(values: Any, n: int = 400, log: bool = False) -> np.ndarray:
     lo, hi = min(values), max(values)
     return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+
+
+def _add(
+    panels,
+    rows,
+    name,
+    x,
+    mask,
+    quantities,
+    explained,
+    converged,
+    fine_x,
+    fine,
+    closed_label="rigid body",
+):
+    """Append `name`'s lines and table rows: `quantities` are (label, jaxdem, closed form,
+    tolerance) over the points `x` (rows where `mask`), the first `len(panels)` also drawn,
+    with `fine` their closed forms over `fine_x`; a quantity past them is in the table only
+    (the angular momentum: no difference there is explained, it must agree)."""
+    for panel, (_, got, _, _), dense in zip(panels, quantities, fine, strict=False):
+        panel.lines.append(Line(x, got, f"jaxdem, {name}", "jaxdem", name))
+        panel.lines.append(Line(fine_x, dense, f"{closed_label}, {name}", "closed", name))
+    for k, (label, got, closed, tol) in enumerate(quantities):
+        why = explained if k < len(panels) else np.full(len(x), None)
+        for i in np.flatnonzero(mask):
+            rows.append(row(name, x[i], label, got[i], closed[i], tol, why[i], converged[i]))
+
+
+def spin_verdicts(tangential_velocity: Any, rigid_tangential_velocity: Any, sliding: Any) -> Any:
+    """The explanations of a spin test's rows (V_t = 0 before: tests 6 and 8): "a" below the
+    rigid body's gross-sliding threshold (not `sliding`); in gross sliding "b" where the
+    friction impulse, jaxdem's `tangential_velocity` $V'_t$ over the rigid body's, exceeds the
+    rigid body's by (0, `TENSILE_EXCESS_BOUND`], else None (it must agree)."""
+    excess = np.asarray(tangential_velocity) / np.asarray(rigid_tangential_velocity) - 1.0
+    tail = (excess > 0) & (excess <= TENSILE_EXCESS_BOUND)
+    return np.where(np.asarray(sliding), np.where(tail, "b", None), "a")
 
 
 # ----------------------------------------------------------------------------------------------
