@@ -103,6 +103,34 @@ def test_command_line_round_trip(tmp_path, capsys, data, fitted):
     assert out["restitution_set"] == E and out["tangential_model"] == "mindlin-rescaled"
 
 
+#: An adhesive curve (DMT, w = 5 J/m^2) at 0.2 m/s, where the pull-off force 2 pi w R is ~0.7 %
+#: of the peak normal force (~12 N), so Thornton's cap mu|F_ne + 2F_po| moves e_t visibly; and
+#: alpha_d for e ~ 0.98 (a restitution is refused with adhesion).
+SLOW, W, ALPHA = 0.2, 5.0, 0.0144
+
+
+def test_command_line_fits_an_adhesive_law(tmp_path, capsys):
+    """`jaxdem fit --model dmt --surface-energy W`: DMT data of a known mu give it back (the
+    same compiled fit as the Hertz one: the normal law is traced); fitted with Hertz-Tsuji
+    instead, the same data give a different mu, since the adhesive cap adds 2 mu F_po to the
+    sliding impulse, so the Hertz fit takes a larger mu."""
+    out = oblique_impact(SLOW, jnp.asarray(ANGLES), MU, model="dmt", surface_energy=W,
+                         alpha_d=ALPHA, **AL2O3)  # fmt: skip
+    assert np.all(np.asarray(out.converged)) and not np.any(np.asarray(out.stuck))
+    path = tmp_path / "et.csv"
+    rows = zip(ANGLES.tolist(), np.asarray(out.tangential_restitution).tolist(), strict=True)
+    path.write_text("angle,e_t\n" + "".join(f"{a!r},{e!r}\n" for a, e in rows))
+    base = ["fit", str(path), "--fit", "friction", *FLAGS, "--v0", str(SLOW), "--json"]
+    adhesive = ["--model", "dmt", "--surface-energy", str(W), "--alpha-d", str(ALPHA)]
+    assert main([*base, *adhesive]) == 0
+    fit = json.loads(capsys.readouterr().out)
+    assert fit["converged"] is True and fit["model"] == "dmt"
+    assert abs(fit["parameters"]["friction"]["value"] / MU - 1) < 1e-6
+    main([*base, "--alpha-d", str(ALPHA)])
+    hertz = json.loads(capsys.readouterr().out)
+    assert hertz["parameters"]["friction"]["value"] > MU * (1 + 1e-3)
+
+
 #: (mu, s) of the two-parameter fit's data, and its angles: s moves e_t where the contact sticks
 #: or micro-slips (5-30 deg here), mu everywhere.
 MU_S, RATIO = 0.15, 0.6
@@ -178,7 +206,7 @@ REFUSED = [
     (GOOD, ["--angle", "30"], "--angle"),
     (GOOD, ["--friction", "0"], "--friction"),
     (GOOD, ["--adhesion-force", "-1e-7"], "adhesive"),
-    (GOOD, ["--model", "dmt", "--surface-energy", "0.1"], "adhesive"),
+    (GOOD, ["--model", "dmt", "--surface-energy", "0.1", "--restitution", "0.9"], "adhesive"),
     (GOOD, ["--model", "elastic-plastic"], "plastic"),
     (GOOD, ["--plot", "x.png"], "--plot"),
 ]

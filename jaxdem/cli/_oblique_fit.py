@@ -12,7 +12,9 @@ starting value. The fit is `jaxdem.fit_friction` (Levenberg-Marquardt, a forward
 of the oblique solve, Gauss-Newton errors). Refused before any fitting (exit status 2, one
 line): other columns, a parameter list other than friction[,stiffness_ratio], fewer points than
 parameters + 1, an angle outside (0, 90), a missing --v0, --angle (the angles are the file's),
-and an adhesive or plastic normal law (as `jaxdem impact --angle`).
+and what `jaxdem impact --angle` refuses (a plastic normal law, `--restitution` with adhesion).
+The normal law is `--model elastic` (Hertz-Tsuji, default), `dmt` or `jkr` (`--surface-energy`,
+Thornton's adhesive cap): every impact of the data must rebound.
 """
 
 from __future__ import annotations
@@ -127,11 +129,6 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
             f"{args.data}: {len(angle)} point(s) for {len(names)} parameter(s): a fit needs more"
         )
     params, kwargs, settings = oblique_setup(args)
-    if kwargs.pop("model") != "elastic":
-        raise UserError(
-            f"--model {args.model}: an angle,e_t fit takes the non-adhesive Hertz-Tsuji law only "
-            "(fit_friction's closed-form start assumes it): use --model elastic"
-        )
     order = np.argsort(angle)
     a, e = np.asarray(angle)[order], np.asarray(e_t)[order]
     sig = None if sigma is None else np.asarray(sigma)[order]
