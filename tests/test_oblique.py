@@ -434,3 +434,24 @@ def test_float32_decides_what_float64_decides():
                         ("normal_restitution", 1e-4)):  # fmt: skip
         a, b = np.asarray(getattr(out32, field))[ok], np.asarray(getattr(out64, field))[ok]
         np.testing.assert_allclose(a, b, rtol=rtol, err_msg=field)
+    # The adhesive laws (the same compiled solves: the normal law is traced): at 0.2 m/s, w =
+    # 5 J/m^2, the pull-off force is ~1 % of the peak normal force; one captured lane (JKR at
+    # 2 mm/s, 10 deg: this sphere's JKR sticking velocity is 2-5 mm/s).
+    kw = kw | dict(restitution=None, alpha_d=0.0144, surface_energy=5.0)
+    for model, speed in (("dmt", 0.2), ("jkr", 0.2)):
+        v = np.where(angles == 10.0, 0.01 * speed, speed) if model == "jkr" else speed
+        out64 = oblique_impact_components(v * np.cos(th), v * np.sin(th), 0.092, model=model, **kw)
+        with jax.enable_x64(False):
+            vn, vt = (jnp.asarray(v * f(th), jnp.float32) for f in (np.cos, np.sin))
+            out32 = oblique_impact_components(vn, vt, 0.092, model=model, **kw)
+        assert bool(np.all(out64.converged)), model
+        assert np.asarray(out64.stuck).tolist() == [model == "jkr"] + [False] * 4, model
+        ok = np.asarray(out32.converged)
+        assert ok.sum() >= 4, (model, ok)
+        for flag in ("sliding", "stuck"):
+            a, b = np.asarray(getattr(out32, flag))[ok], np.asarray(getattr(out64, flag))[ok]
+            np.testing.assert_array_equal(a, b, err_msg=f"{model} {flag}")
+        rebound = ok & ~np.asarray(out64.stuck)
+        for field in ("tangential_restitution", "angular_velocity", "normal_restitution"):
+            a, b = (np.asarray(getattr(o, field))[rebound] for o in (out32, out64))
+            np.testing.assert_allclose(a, b, rtol=3e-4, err_msg=f"{model} {field}")
