@@ -110,10 +110,10 @@ SLOW, W, ALPHA = 0.2, 5.0, 0.0144
 
 
 def test_command_line_fits_an_adhesive_law(tmp_path, capsys):
-    """`jaxdem fit --model dmt --surface-energy W`: DMT data of a known mu give it back (the
-    same compiled fit as the Hertz one: the normal law is traced); fitted with Hertz-Tsuji
-    instead, the same data give a different mu, since the adhesive cap adds 2 mu F_po to the
-    sliding impulse, so the Hertz fit takes a larger mu."""
+    """`jaxdem fit --model dmt --surface-energy W`: DMT data of a known mu give it back; fitted
+    with Hertz-Tsuji instead, the same data give a different mu, since the adhesive cap adds
+    2 mu F_po to the sliding impulse, so the Hertz fit takes a larger mu. And d e_t/d mu of the
+    adhesive law, forward mode, is its central difference."""
     out = oblique_impact(SLOW, jnp.asarray(ANGLES), MU, model="dmt", surface_energy=W,
                          alpha_d=ALPHA, **AL2O3)  # fmt: skip
     assert np.all(np.asarray(out.converged)) and not np.any(np.asarray(out.stuck))
@@ -129,6 +129,15 @@ def test_command_line_fits_an_adhesive_law(tmp_path, capsys):
     main([*base, "--alpha-d", str(ALPHA)])
     hertz = json.loads(capsys.readouterr().out)
     assert hertz["parameters"]["friction"]["value"] > MU * (1 + 1e-3)
+    # The forward derivative through the adhesive law (the fit's Jacobian, jax.jacfwd of the
+    # solve) against central differences of the solve itself.
+    data = np.asarray(out.tangential_restitution)
+    kw = dict(model="dmt", surface_energy=W, alpha_d=ALPHA, **AL2O3)
+    fit = fit_friction(ANGLES, data, speed=SLOW, **kw)
+    h = 3e-5  # (at 10 deg the solve's own noise shows in differences below ~1e-5)
+    hi, lo = (oblique_impact(SLOW, jnp.asarray(ANGLES), fit.friction + d, **kw) for d in (h, -h))
+    fd = (np.asarray(hi.tangential_restitution) - np.asarray(lo.tangential_restitution)) / (2 * h)
+    np.testing.assert_allclose(fit.jacobian[:, 0], fd, rtol=1e-5, atol=1e-7)
 
 
 #: (mu, s) of the two-parameter fit's data, and its angles: s moves e_t where the contact sticks
