@@ -166,6 +166,31 @@ def test_sweep_rigid_body_gross_sliding(sweep_files):
     assert cols["target_youngs_modulus"] == [None] * 4  # rigid: inf, null in JSON
 
 
+def test_sweep_over_friction_and_spin(tmp_path):
+    """`--friction-range` and `--omega0-range`: their outer product (4 impacts at 70 deg, as
+    many lanes as the angle sweep), each in gross sliding (|V_c| = |V_t - R omega0| >=
+    3.5 mu (1+e) V_n), so V'_t = V_t - mu(1+e)V_n and R omega' = R omega0 + 2.5 mu (1+e) V_n,
+    the rigid-body closed forms, within the compliance's 2e-4; the rows carry their own mu and
+    omega0."""
+    path = str(tmp_path / "mu_w.csv")
+    argv = ["sweep", *OBLIQUE[1:3], *OBLIQUE[5:], "--angle", "70", "--friction-range",
+            "0.05,0.2", "--omega0-range", "0:250:2", "--out", path]  # fmt: skip
+    assert main(argv) == 0
+    with open(path, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    mu, w = (np.array([float(r[k]) for r in rows]) for k in ("friction", "omega0"))
+    assert sorted(zip(mu.tolist(), w.tolist(), strict=True)) == [
+        (0.05, 0.0), (0.05, 250.0), (0.2, 0.0), (0.2, 250.0)
+    ]  # fmt: skip
+    vn, vt = V0 * math.cos(math.radians(70)), V0 * math.sin(math.radians(70))
+    assert np.all(vt - RADIUS * w >= 3.5 * mu * (1 + E) * vn)  # gross sliding throughout
+    out_vt = np.array([float(r["tangential_velocity"]) for r in rows])
+    out_w = np.array([float(r["angular_velocity"]) for r in rows])
+    np.testing.assert_allclose(out_vt, vt - mu * (1 + E) * vn, rtol=2e-4)
+    np.testing.assert_allclose(RADIUS * out_w, RADIUS * w + 2.5 * mu * (1 + E) * vn, rtol=2e-4)
+    assert all(r["sliding"] == "true" and r["valid"] == "true" for r in rows)
+
+
 def test_sweep_outputs_are_owned(capsys, sweep_files):
     """An existing table is refused without --overwrite (untouched) and replaced with it."""
     argv, csv_path, _ = sweep_files

@@ -114,6 +114,16 @@ def add_oblique_arguments(parser: argparse.ArgumentParser, sweep: bool = False) 
         metavar="W",
         help="oblique impact: spin before the impact (rad/s, default 0)",
     )
+    if sweep:
+        for flag, unit, what in (("friction", "", "friction coefficients"),
+                                 ("omega0", "rad/s", "spins (rad/s)")):  # fmt: skip
+            parser.add_argument(
+                f"--{flag}-range",
+                type=_linear_range(unit),
+                default=None,
+                metavar="SPEC",
+                help=f"oblique sweep: {what}: A:B:N (linear) or a list x1,x2,...",
+            )
     parser.add_argument(
         "--restitution",
         type=_float,
@@ -141,15 +151,22 @@ def add_oblique_arguments(parser: argparse.ArgumentParser, sweep: bool = False) 
 def _angle_range(text: str):
     """An angle grid (degrees): `A:B:N` is linear, unlike the other ranges (an angle range
     starts at 0 more often than not)."""
-    if text.count(":") == 2:
-        text += ":lin"
-    return range_spec("deg")(text)
+    return _linear_range("deg")(text)
+
+
+def _linear_range(unit: str):
+    """A grid whose `A:B:N` is linear (angles, frictions and spins start at 0 or cross it)."""
+
+    def parse(text: str):
+        return range_spec(unit)(text + ":lin" if text.count(":") == 2 else text)
+
+    return parse
 
 
 def is_oblique(args: argparse.Namespace) -> bool:
     """Whether the flags ask for an oblique impact."""
-    names = ("angle", "angle_range", "friction", "omega0", "tangential_model",
-             "tangential_stiffness_ratio")  # fmt: skip
+    names = ("angle", "angle_range", "friction", "friction_range", "omega0", "omega0_range",
+             "tangential_model", "tangential_stiffness_ratio")  # fmt: skip
     return any(getattr(args, n, None) is not None for n in names)
 
 

@@ -2,8 +2,8 @@
 
 `jaxdem sweep --v0-range 1e-3:10:64 --r-eff-range 0.1e-6:1e-6:32 --out table.csv` writes one
 row per impact of the outer product of the ranges; with `--angle-range 0:85:18 --friction 0.3`
-(or `--angle`), one row per oblique impact over the angles (and `--v0-range`), one vmapped solve
-(`_oblique` maps the flags). Bad input: one line on stderr, exit status 2.
+(or `--angle`), one row per oblique impact over the outer product of the angles, `--v0-range`,
+`--friction-range` and `--omega0-range`, one vmapped solve (`_oblique` maps the flags). Bad input: one line on stderr, exit status 2.
 """
 
 from __future__ import annotations
@@ -132,7 +132,8 @@ def add_sweep(sub) -> None:
             "Simulate every impact of the outer product of the given ranges (vmapped, chunked, "
             "sharded over the available devices) and write one row per impact with all its "
             "parameters and its outcome. With --angle-range (or --angle) and --friction: oblique "
-            "impacts over the angles and --v0-range, one vmapped solve, the flags mapped as "
+            "impacts over the angles, --v0-range, --friction-range and --omega0-range, one "
+            "vmapped solve, the flags mapped as "
             "`jaxdem impact --help` says, one row per impact with every ObliqueOutcome field "
             "(.csv, .json or .npz)."
         ),
@@ -268,16 +269,16 @@ def _oblique_axes(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, f"{name}_range", None) is not None:
             flag = name.replace("_", "-")
             raise UserError(
-                f"--{flag}-range: the oblique sweep takes --v0-range and --angle-range so far "
-                f"(give --{flag} as one value)"
+                f"--{flag}-range: the oblique sweep takes --v0-range, --angle-range, "
+                f"--friction-range and --omega0-range so far (give --{flag} as one value)"
             )
     axes = {}
-    for name, default in (("v0", None), ("angle", 0.0)):
+    for name, default in (("v0", None), ("angle", 0.0), ("friction", None), ("omega0", 0.0)):
         values, one = getattr(args, f"{name}_range"), getattr(args, name)
         if values is not None and one is not None:
             raise UserError(f"give --{name} or --{name}-range, not both")
         if values is None and one is None and default is None:
-            raise UserError("give --v0 or --v0-range")
+            raise UserError(f"give --{name} or --{name}-range")
         axes[name] = values if values is not None else np.array([default if one is None else one])
     n = math.prod(len(v) for v in axes.values())
     if n > MAX_OBLIQUE_IMPACTS:
@@ -289,6 +290,13 @@ def _oblique_axes(args: argparse.Namespace) -> dict[str, Any]:
     check_angles("--angle-range" if args.angle_range is not None else "--angle", axes["angle"])
     if not np.all(axes["v0"] > 0):
         raise UserError(f"--v0 must be > 0 m/s, got {float(axes['v0'].min()):g}")
+    mu, w = axes["friction"], axes["omega0"]
+    if not np.all(np.isfinite(mu) & (mu >= 0)):
+        raise UserError(f"--friction-range must be finite and >= 0, got {float(mu.min()):g}")
+    if not np.all(np.isfinite(w)):
+        raise UserError("--omega0-range must be finite (rad/s)")
+    # (one value of each for the checks of `oblique_setup`; the sweep's own are the axes)
+    args.friction, args.omega0 = float(mu[0]), float(w[0])
     return axes
 
 
@@ -327,14 +335,14 @@ def _oblique_table(args, axes, params, kwargs, settings):
 
     cols = grid(**axes)
     pair_note(args.command, params)
-    out = oblique_impact(cols["v0"], cols["angle"], args.friction, **kwargs)
+    kwargs = kwargs | {"omega0": cols["omega0"]}
+    out = oblique_impact(cols["v0"], cols["angle"], cols["friction"], **kwargs)
     out = type(out)(*(np.asarray(x) for x in out))
     n = len(cols["v0"])
     valid, reasons = validity(out, kwargs["radius"])
     columns = {name: np.full(n, float(getattr(params, name))) for name in PARAM_NAMES}
     columns["target_youngs_modulus"] = np.full(n, kwargs["target_youngs_modulus"])
-    columns |= {"v0": cols["v0"], "angle": cols["angle"], "friction": np.full(n, args.friction)}
-    columns["omega0"] = np.full(n, float(kwargs["omega0"]))
+    columns |= {name: cols[name] for name in ("v0", "angle", "friction", "omega0")}
     decided = np.where(out.stuck, int(STUCK), int(DETACHED))
     columns["status"] = np.where(out.converged, decided, int(UNDECIDED))
     columns["valid"] = valid
@@ -353,12 +361,18 @@ def _oblique_table(args, axes, params, kwargs, settings):
     return SweepTable(columns, meta), counts, worst, names
 
 
+def _span(values) -> str:
+    """One value, or the range of a swept one."""
+    lo, hi = float(min(values)), float(max(values))
+    return f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
+
+
 def _summarise(args, axes, counts, settings) -> int:
     summary = {
         **counts,
         "files": list(args.out),
         "axes": {k: [json_number(x) for x in v] for k, v in axes.items()},
-        "friction": args.friction,
+        "friction": args.friction if len(axes["friction"]) == 1 else None,
         **settings,
     }
     if args.json:
@@ -366,7 +380,7 @@ def _summarise(args, axes, counts, settings) -> int:
     else:
         print(
             f"{counts['n_impacts']} oblique impacts ({settings['normal_law']}, "
-            f"{settings['tangential_model']}, mu = {args.friction:g}): {counts['sliding']} "
+            f"{settings['tangential_model']}, mu = {_span(axes['friction'])}): {counts['sliding']} "
             f"sliding; {counts['unconverged']} unconverged; {counts['invalid']} invalid"
         )
         for path in args.out:
