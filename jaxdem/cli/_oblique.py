@@ -122,7 +122,8 @@ def add_oblique_arguments(parser: argparse.ArgumentParser, sweep: bool = False) 
                 type=_linear_range(unit),
                 default=None,
                 metavar="SPEC",
-                help=f"oblique sweep: {what}: A:B:N (linear) or a list x1,x2,...",
+                help=f"oblique sweep: {what}: A:B:N (linear) or a list x1,x2,... "
+                f"(--{flag}-range=SPEC where SPEC starts with '-')",
             )
     parser.add_argument(
         "--restitution",
