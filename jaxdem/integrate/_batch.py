@@ -77,10 +77,13 @@ class _Lanes:
     `capacity` are landed per iteration. A lane alone runs unbatched, its cheap step and its
     status a `lax.switch` on its phase (`_by_phase`)."""
 
-    def __init__(self, system, options: GearOptions, dtype, n_lanes: int, capacity: int):
+    def __init__(
+        self, system, options: GearOptions, dtype, n_lanes: int, capacity: int, x_ndim: int = 0
+    ):
         self.system, self.options = system, options
         self.n_lanes, self.capacity = n_lanes, capacity
-        self.c = jnp.asarray(options.corrector, dtype).reshape((6,))
+        # A lane's Nordsieck vector is (6,) + its x's shape (a vector for the oblique system).
+        self.c = jnp.asarray(options.corrector, dtype).reshape((6,) + (1,) * x_ndim)
         self.dtype = dtype
         alone = n_lanes == 1
         self.map = _one_lane if alone else jax.vmap
@@ -236,7 +239,7 @@ def gear_solve_batch(
     x0 = jnp.asarray(x0, dtype)
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_items,))
-    batch = _Lanes(system, options, dtype, n_lanes, capacity)
+    batch = _Lanes(system, options, dtype, n_lanes, capacity, x0.ndim - 1)
     inputs = (x0, v0, phase0, memory0, args)
     first = jnp.arange(n_lanes)
     carry = batch.map(batch.init)(*_take(inputs, first))

@@ -87,9 +87,38 @@ def locate_crossing(along: Any, g_start: Array, g_end: Array) -> tuple[Array, Ar
     return crossed, jnp.where(crossed, jnp.clip(theta, 0.0, top), one)
 
 
+def _guards_at_once(system) -> bool:
+    """Whether the system locates its guards together (optional attribute `guards_at_once`)."""
+    return bool(getattr(system, "guards_at_once", False))
+
+
+def _along_all(system, k: _Carry, r: Array, dt: Array, args):
+    """`along` for every guard at once: guard `j` and its slope at fraction `theta[j]` of the
+    step, from one traced evaluation of the guards vmapped over the fractions."""
+
+    def at(th):
+        def guards(t):
+            return system.guards(k.phase, *_taylor(r, t, dt), k.memory, args)
+
+        return jax.jvp(guards, (th,), (jnp.ones_like(th),))
+
+    def along(theta):
+        g, dg = jax.vmap(at)(theta)
+        diagonal = jnp.arange(system.n_guards)
+        return g[diagonal, diagonal], dg[diagonal, diagonal]
+
+    return along
+
+
 def first_crossing(system, k: _Carry, r: Array, dt: Array, g: Array, g_new: Array, args):
     """The earliest guard crossing of the step with Nordsieck vector `r` (`locate_crossing`
-    for every guard of the phase)."""
+    for every guard of the phase; for a system with `guards_at_once`, one `locate_crossing`
+    over the vector of guards, elementwise: the same iterations, the guards traced once)."""
+    if _guards_at_once(system):
+        hit, theta = locate_crossing(_along_all(system, k, r, dt, args), g, g_new)
+        thetas = jnp.where(hit, theta, 2.0)
+        crossed = jnp.any(hit)
+        return Crossing(crossed, jnp.argmin(thetas), jnp.where(crossed, jnp.min(thetas), 1.0))
 
     def along(theta, j):
         def guard(th):
@@ -228,6 +257,16 @@ def needs_landing(system, k: _Carry, r, dt, g, g_new, args) -> Array:
         return jax.jvp(guard, (theta,), (jnp.ones_like(theta),))[1]
 
     one = jnp.ones_like(dt)
+    if _guards_at_once(system):  # every guard's slope from one tangent of the guard vector
+
+        def slopes(theta):
+            def guards(th):
+                return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)
+
+            return jax.jvp(guards, (theta,), (jnp.ones_like(theta),))[1]
+
+        dips = (slopes(0.0 * one) < 0) & (slopes(one) > 0)
+        return jnp.any((g >= 0) & ((g_new < 0) | dips))
     flags = []
     for j in range(system.n_guards):
         dips = (slope(0.0 * one, j) < 0) & (slope(one, j) > 0)

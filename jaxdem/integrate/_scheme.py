@@ -68,6 +68,11 @@ class HybridSystem(Protocol):
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
     # ends the solve exactly there (`land_on_stop`).
 
+    # Optional attribute `guards_at_once`: True to screen and locate the guards as one vector
+    # (`needs_landing`: one tangent of the guard vector; `first_crossing`: one elementwise
+    # `locate_crossing`, the guards vmapped over their fractions of the step), so that a system
+    # with many costly guards is traced once per site, not once per guard. The same iterations.
+
     # Optional attribute `n_phases`: None, or the number of phases, coded exactly
     # 0 .. n_phases - 1, where `acceleration`, `guards`, `singular_time` and `status` also
     # accept the phase as a Python int. A lane solved alone then evaluates its cheap step and

@@ -1,0 +1,155 @@
+r"""The oblique impact on Gear's scheme: the field's state as Gear's velocity (docs/model.md §9.11).
+
+The oblique field is first order, $dy/ds = f(y)$ on the law's clock $s$, with the state
+$y = (x, v, u, w, F_s, W_{damping}, W_{slip}, W_{stick}, t)$ of `jaxdem.integrate._oblique_field`
+(units: $\delta^*$, $V_n$, $m$). Gear's predictor–corrector (`jaxdem.integrate._gear`) integrates
+$\ddot X = a(X, \dot X)$ for a vector $X$; with $\dot X = y$ and $a = f(\dot X)$ it integrates the
+field, $X = \int y\,ds$ being a dummy position that nothing reads. Its corrector for
+velocity-dependent forces then is, on $y$, the 5-value Gear corrector of a first-order equation
+($c = 251/720, 1, 11/12, 1/3, 1/24$ on $y, \Delta s\,y', \dots$; Allen & Tildesley 1987, Table E.1:
+$c_1/2$, $c_2$, $\tfrac32c_3$, ...), of local error $O(\Delta s^5)$.
+
+`ObliqueSystem` is the `HybridSystem`: the phase is the mode (stick, slip, free), the memory
+the `ObliqueEnd` of the chain (the context $(\text{mode}, \sigma, \text{turned}, \text{armed})$
+and the bookkeeping of the turn, the re-stick, the capture and the end), the guards and the
+jump are `_guards` and `_jump` themselves, so that Gear lands on each guard's own crossing
+(`jaxdem.integrate._events`: per guard, on the step's polynomial) and restarts from the new
+mode. The energies are components of $y$ (no integrands). The base step is a contact time over
+`steps` (`step_size`), graded towards $\delta = 0$ where the Tsuji term $\delta^{1/4}$ and the
+Mindlin stiffness $\delta^{1/2}$ are singular (`singular_time`; the JKR field on its clock is
+polynomial in $u$: no grading).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .._runtime.traces import persistent_jit
+from . import _oblique_field as field
+from ._batch import gear_solve_batch
+from ._oblique_field import ObliqueCoefficients, ObliqueEnd
+from ._oblique_normal import HERTZ, JKR, potential
+from ._scheme import GearOptions
+
+Array = jax.Array
+
+#: The contact time of the undamped Hertz impact in the units of the field ($\delta^*/V_n$):
+#: $t_c = 2\int_0^1 d\xi/\sqrt{1 - \xi^{5/2}} = 2.9432$ (Johnson 1985, §11.4).
+HERTZ_CONTACT_TIME = 2.9432
+#: Gear steps per contact time of the oblique Gear solve, by default (`jaxdem.impact`'s count).
+DEFAULT_STEPS_PER_CONTACT = 400
+#: `ObliqueSystem.status` where an impact has ended (the contact ended, or captured).
+ENDED = 1
+
+
+class ObliqueArgs(NamedTuple):
+    """The traced data of one oblique Gear solve: the coefficients and the base step."""
+
+    p: ObliqueCoefficients
+    dt: Array  # contact time / steps per contact time (units of delta*/V_n)
+
+
+def _ctx(phase, memory: ObliqueEnd) -> Array:
+    """The context of `_rhs` and `_guards`: the memory's, with the mode the phase (a traced
+    int32 or, in one lane's `lax.switch`, a Python int)."""
+    return memory.ctx.at[0].set(jnp.asarray(phase, memory.ctx.dtype))
+
+
+@dataclasses.dataclass(frozen=True)
+class ObliqueSystem:
+    """The oblique impact as a `HybridSystem` (module docstring): Gear's velocity is the state."""
+
+    n_guards: int = 6
+    n_integrands: int = 0
+    n_phases: int = 3
+    guards_at_once: bool = True  # six guards, each a costly function (`jaxdem.integrate._events`)
+
+    def acceleration(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
+        return field._rhs(v, _ctx(phase, memory), args.p)
+
+    def guards(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
+        return field._guards(v, _ctx(phase, memory), args.p)
+
+    def jump(self, phase, index, x, v, memory: ObliqueEnd, args: ObliqueArgs):
+        """`_jump` at the landed state, the index by the chain's tie rule (`_tie`), one event
+        more; the state goes on from the jumped one ($F_s$ set on a re-stick)."""
+        c = memory._replace(ctx=_ctx(phase, memory))
+        index = field._tie(field._guards(v, c.ctx, args.p), v, index)
+        nxt = field._jump(c, v[8], v, index, args.p)._replace(k=c.k + 1)
+        return nxt.ctx[0].astype(jnp.int32), x, nxt.y, nxt
+
+    def status(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
+        return jnp.where(memory.done, ENDED, 0).astype(jnp.int32)
+
+    def step_size(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
+        return args.dt * jnp.ones_like(v[0])
+
+    def singular_time(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
+        r"""$\delta/|\dot\delta|$ in contact (Hertz, DMT: the field is singular at $\delta = 0$);
+        inf for JKR, whose field on its clock is polynomial in $u$."""
+        speed = jnp.abs(v[1])
+        tau = v[0] / jnp.where(speed > 0, speed, 1.0)
+        graded = (speed > 0) & (args.p.law != JKR)
+        return jnp.where(graded, jnp.maximum(tau, 0.0), jnp.inf)
+
+    def integrands(self, phase, x, v, memory, args) -> Array:
+        return jnp.zeros((0,), v.dtype)
+
+    def antiderivatives(self, phase, tau, x, v, memory, args) -> Array:
+        """None to integrate: the energies are components of the state."""
+        return jnp.zeros((0,), v.dtype)
+
+    def observe(self, phase, x, v, memory, args) -> Array:
+        return v
+
+
+def contact_time(p: ObliqueCoefficients) -> Array:
+    r"""The time scale of the steps: the undamped Hertz contact time $2.9432\,\delta^*/V_n$ at
+    the contact speed $(1 + 2W)^{1/2}$ ($W$: the depth of the DMT well, $\tfrac35f_a
+    (\tfrac45f_a)^{2/3}$; the JKR one is bounded by $\phi\lambda$), $t_c \propto v^{-1/5}$."""
+    f = jnp.maximum(p.adhesion, 0.0)
+    well = jnp.where(p.law == HERTZ, 0.0, 0.6 * f * (0.8 * f) ** (2.0 / 3.0))
+    well = jnp.where(p.law == JKR, f * p.lam, well)
+    return HERTZ_CONTACT_TIME * (1.0 + 2.0 * well) ** -0.1
+
+
+def default_max_steps(steps: Array) -> Array:
+    """The bound on Gear steps: `60 * steps + 4000` (as `jaxdem.impact`'s), an int32."""
+    return (60 * steps + 4000).astype(jnp.int32)
+
+
+def _solve_gear(p: ObliqueCoefficients, steps: Array) -> ObliqueEnd:
+    """A batch (1-D fields) of oblique impacts by `gear_solve_batch` at `steps` steps per
+    contact time (a traced scalar: one program for every count)."""
+    c0 = jax.vmap(field._start)(p)
+    args = ObliqueArgs(p, contact_time(p) / steps)
+    options = GearOptions(max_steps=default_max_steps(steps))
+    x0 = jnp.zeros_like(c0.y)
+    phase0 = c0.ctx[:, 0].astype(jnp.int32)
+    sol = gear_solve_batch(ObliqueSystem(), x0, c0.y, phase0, c0, args, options)
+    end = sol.memory
+    return end._replace(
+        t=sol.v[:, 8],
+        y=sol.v,
+        ok=sol.status == ENDED,
+        potential=jax.vmap(potential)(sol.v[:, 0], p),
+    )
+
+
+# Kept on disk once traced (`persistent_jit`, with `jaxdem.configure()`).
+_solve_gear_jit = persistent_jit(_solve_gear, outputs=(ObliqueEnd,))
+
+
+def solve_oblique_gear(p: ObliqueCoefficients, steps_per_contact=DEFAULT_STEPS_PER_CONTACT):
+    """One impact (scalar fields) or a batch over the broadcast shape of the fields, by Gear
+    at `steps_per_contact` steps per contact time: the same `ObliqueEnd` as
+    `jaxdem.integrate.solve_oblique` (`ok`: the solve ended within its step budget)."""
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in p))
+    flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
+    steps = jnp.asarray(steps_per_contact, flat.u0.dtype)
+    end = _solve_gear_jit(flat, steps)
+    return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)
