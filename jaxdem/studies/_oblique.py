@@ -3,7 +3,8 @@ and `oblique_impact_components(V_n, V_t, ...)`, their checks and their `ObliqueO
 
 The hybrid system (modes stick, slip and free; the Hertz–Tsuji normal force, a tangential law of
 `jaxdem.contact`) and its solve by diffrax with the transitions as events are
-`jaxdem.integrate._oblique` (imported on first use: diffrax). docs/model.md §9 has the physics,
+`jaxdem.integrate._oblique` (diffrax imported on first use), its solve by Gear's scheme
+`jaxdem.integrate._oblique_gear` (`solver="gear"`). docs/model.md §9 has the physics,
 the sign conventions and every decision.
 """
 
@@ -23,7 +24,8 @@ from ..contact import (
     normal_effective_modulus,
     tangential_law,
 )
-from ..integrate import SLIP, ObliqueCoefficients, ObliqueEnd, solve_oblique
+from ..integrate import SLIP, ObliqueCoefficients, ObliqueEnd, solve_oblique, solve_oblique_gear
+from ._impact import DEFAULT_STEPS_PER_CONTACT, check_steps
 
 Array = jax.Array
 
@@ -96,6 +98,9 @@ def _check(name: str, x: Any, test: Any, allowed: str) -> None:
 #: The `model` names `oblique_impact` takes (the head-on `jaxdem.impact` names: `"elastic"` is
 #: Hertz–Tsuji; `"hertz"` the same) and their codes in `ObliqueCoefficients.law`.
 OBLIQUE_MODELS = {"elastic": 0, "hertz": 0, "dmt": 1, "jkr": 2}
+#: The `solver` names of `oblique_impact`: the diffrax chain (`jaxdem.integrate.solve_oblique`)
+#: and Gear's scheme (`jaxdem.integrate.solve_oblique_gear`).
+OBLIQUE_SOLVERS = ("diffrax", "gear")
 
 
 def _normal_law(model: Any, surface_energy: Any, restitution: Any) -> int:
@@ -164,6 +169,8 @@ def oblique_impact_components(
     model: str = "elastic",
     surface_energy: Any = None,
     stiffness_ratio: Any = 1.0,
+    solver: str = "diffrax",
+    steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
 ) -> ObliqueOutcome:
     r"""Oblique impact of a sphere on a flat target from the velocity components: normal
     approach $V_n > 0$ and tangential $V_t$ of the centre (m/s), spin `omega0` (rad/s),
@@ -183,10 +190,18 @@ def oblique_impact_components(
     `stiffness_ratio` $s > 0$: the tangential stiffness is $k_t = s\cdot8G^*a$ (default 1,
     Mindlin's no-slip stiffness; otherwise the factor by which a code's or a measurement's
     tangential stiffness differs from Mindlin's, docs/model.md §9.3).
+    `solver`: `"diffrax"` (default: the adaptive chain of phase solves) or `"gear"` (Gear's
+    scheme at `steps_per_contact` steps per contact time, an integer >= 10, with the same
+    events; docs/model.md §9.11).
 
-    jit- and vmap-able, differentiable in every numerical input in forward and reverse mode
-    (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: docs/model.md §9.4); concrete inputs are
-    validated (`ValueError` naming the parameter)."""
+    jit- and vmap-able; with `solver="diffrax"` differentiable in every numerical input in
+    forward and reverse mode (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: docs/model.md
+    §9.4), with `"gear"` in forward mode only (`jax.jvp`, `jax.jacfwd` through Gear's
+    `while_loop`; JAX refuses `jax.grad` of it); concrete inputs are validated (`ValueError`
+    naming the parameter)."""
+    if solver not in OBLIQUE_SOLVERS:
+        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
+    check_steps(steps_per_contact)
     law = tangential_law(tangential)
     normal_law = _normal_law(model, surface_energy, restitution)
     w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
@@ -237,7 +252,7 @@ def oblique_impact_components(
             )
         )
     )
-    end = solve_oblique(p)
+    end = solve_oblique(p) if solver == "diffrax" else solve_oblique_gear(p, steps_per_contact)
     return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star)
 
 
