@@ -1,0 +1,123 @@
+"""The oblique impact on Gear's scheme (`solver="gear"`, issue 33 item 6) against the diffrax chain.
+
+One module fixture, one batch shape (`LANES`, the lanes of tests/test_oblique.py, so that the
+diffrax program is the one that module compiles), one compiled Gear program (the normal law and
+the step count are traced: the Hertz and DMT batches and both step counts run through it).
+
+The tolerance: Gear's global error falls as $h^4$ (the 5-value corrector on the state, docs/model.md
+§9.11); at 100 steps per contact time it is below 1e-6 on these lanes (velocities in units of
+$V_n$), so at the default 400 it is $4^{-4}$ of that, and what is left is the reference's own
+error (rtol = atol = 1e-10 over a few hundred steps, ~1e-8). `TOL` = 1e-6 bounds the 400-step
+difference with two orders of magnitude to spare; the convergence test checks the order itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jaxdem import restitution_from_damping
+from jaxdem.studies import oblique_impact_components
+
+LANES = 16
+TOL = 1e-6
+MATERIAL = dict(radius=1e-3, density=2500.0, youngs_modulus=7e10, poisson_ratio=0.3)
+ANGLES = np.array([0, 20, 45, 80, 10, 30, 60, 80, 0, 20, 45, 70, 20, 60, 5, 85.0])
+ALPHA = np.array([0, 0, 0, 0, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0, 0, 0.2, 0.2])
+MU = np.array([0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 0.1, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.5, 0.5])
+OMEGA0 = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, -300, 200, 500, 300, -200, 0, 0.0])  # rad/s
+#: DMT's work of adhesion (J/m^2): strong enough to capture the slowest normal approaches.
+SURFACE_ENERGY = 50.0
+
+
+def solve(solver: str, model: str = "elastic", steps: int = 400):
+    theta = np.radians(ANGLES)
+    extra = {"surface_energy": np.full(LANES, SURFACE_ENERGY)} if model == "dmt" else {}
+    out = oblique_impact_components(
+        np.cos(theta), np.sin(theta), MU, alpha_d=ALPHA, omega0=OMEGA0, model=model,
+        solver=solver, steps_per_contact=steps, **extra, **MATERIAL,
+    )  # fmt: skip
+    return type(out)(*(np.asarray(x) for x in out))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {
+        (solver, model): solve(solver, model)
+        for solver in ("diffrax", "gear")
+        for model in ("elastic", "dmt")
+    } | {("gear", "elastic", 100): solve("gear", steps=100)}
+
+
+def _spin(out):
+    """$R\\omega'/V_n$ (dimensionless, as the restitutions)."""
+    return out.angular_velocity * MATERIAL["radius"] / np.cos(np.radians(ANGLES))
+
+
+def _errors(a, b) -> dict[str, float]:
+    return {
+        "e": np.nanmax(np.abs(a.normal_restitution - b.normal_restitution)),
+        "e_t": np.nanmax(np.abs(a.tangential_restitution - b.tangential_restitution)),
+        "spin": np.nanmax(np.abs(_spin(a) - _spin(b))),
+    }
+
+
+@pytest.mark.parametrize("model", ["elastic", "dmt"])
+def test_gear_agrees_with_diffrax(runs, model):
+    """Normal and tangential restitution, spin, the sliding and capture decisions, the number
+    of events and the energy balance of every lane, Hertz–Tsuji and DMT."""
+    ref, gear = runs["diffrax", model], runs["gear", model]
+    assert gear.converged.all() and ref.converged.all()
+    assert all(err < TOL for err in _errors(gear, ref).values()), _errors(gear, ref)
+    np.testing.assert_array_equal(gear.sliding, ref.sliding)
+    np.testing.assert_array_equal(gear.stuck, ref.stuck)
+    np.testing.assert_array_equal(gear.n_phases, ref.n_phases)
+    # The balance E_in = E_out + U_end + W_d + W_f, each term integrated in the state.
+    assert np.abs(gear.energy_residual).max() < 0.1 * TOL
+    np.testing.assert_allclose(gear.energy_friction, ref.energy_friction, rtol=0, atol=TOL *
+                               ref.energy_initial.max())  # fmt: skip
+    if model == "elastic":  # both regimes are in the batch: rolling and gross sliding
+        assert gear.sliding.any() and not gear.sliding.all()
+    else:
+        assert gear.stuck.any() and not gear.stuck.all()
+
+
+def test_head_on(runs):
+    """theta = 0, no spin: the head-on Hertz–Tsuji answer. Damped, Antypov & Elliott's exact
+    restitution; undamped, e = 1, the Hertz contact time $\\tfrac45B(\\tfrac25, \\tfrac12)\\,
+    \\delta^*/V_n$ and the maximum overlap $\\delta^* = (5mV_n^2/4K)^{2/5}$; no tangential
+    motion arises."""
+    gear = runs["gear", "elastic"]
+    head = ANGLES == 0
+    e = restitution_from_damping(ALPHA[head])
+    np.testing.assert_allclose(gear.normal_restitution[head], e, rtol=0, atol=TOL)
+    assert np.all(gear.tangential_velocity[head] == 0) and np.all(gear.angular_velocity[head] == 0)
+    r, rho, e_mod, nu = (
+        MATERIAL[k] for k in ("radius", "density", "youngs_modulus", "poisson_ratio")
+    )
+    mass = 4.0 / 3.0 * math.pi * rho * r**3
+    k = 4.0 / 3.0 * e_mod / (1.0 - nu**2) * math.sqrt(r)  # rigid target
+    d_star = (1.25 * mass / k) ** 0.4  # V_n = 1 m/s
+    beta = math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
+    undamped = head & (ALPHA == 0)
+    np.testing.assert_allclose(gear.contact_time[undamped], 0.8 * beta * d_star, rtol=TOL)
+    np.testing.assert_allclose(gear.max_overlap[undamped], d_star, rtol=TOL)
+
+
+def test_error_falls_with_the_scheme_order(runs):
+    """A quarter of the steps: the errors of the tangential motion grow by at least 8 (4^4 =
+    256 for Gear's h^4, less the reference's own share of the 400-step difference; that of e
+    at 400 steps is the reference's: `test_head_on`), and stay below ten times the tolerance:
+    the agreement is the scheme's convergence, not a coincidence of one step count."""
+    ref = runs["diffrax", "elastic"]
+    fine, coarse = _errors(runs["gear", "elastic"], ref), _errors(runs["gear", "elastic", 100], ref)
+    for name in ("e_t", "spin"):
+        assert coarse[name] > 8 * fine[name], (name, coarse[name], fine[name])
+        assert coarse[name] < 10 * TOL
+
+
+def test_unknown_solver_refused():
+    with pytest.raises(ValueError, match="solver"):
+        oblique_impact_components(1.0, 0.5, 0.3, solver="euler", **MATERIAL)
