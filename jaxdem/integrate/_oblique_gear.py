@@ -44,6 +44,11 @@ HERTZ_CONTACT_TIME = 2.9432
 DEFAULT_STEPS_PER_CONTACT = 400
 #: `ObliqueSystem.status` where an impact has ended (the contact ended, or captured).
 ENDED = 1
+#: Lanes per slot of the landing buffer (`gear_solve_batch`'s `landing_lanes`; its default is
+#: 8): an oblique landing locates six guards and costs some 50 ordinary steps, and a lane
+#: lands on 5-10 events, so a small buffer, full most iterations, is cheapest (bench_oblique:
+#: 1.4 us per lane-step at 1/64 of the lanes, 2.4 us at 1/8, 1024 lanes; results identical).
+LANES_PER_LANDING = 64
 
 
 class ObliqueArgs(NamedTuple):
@@ -63,23 +68,30 @@ def _ctx(phase, memory: ObliqueEnd) -> Array:
 class ObliqueSystem:
     """The oblique impact as a `HybridSystem` (module docstring): Gear's velocity is the state."""
 
+    #: The normal law as a Python int (`HERTZ`, `DMT`, `JKR`): the other laws' formulas are
+    #: folded away when the program is compiled; None: the traced `ObliqueCoefficients.law`.
+    law: int | None = None
     n_guards: int = 6
     n_integrands: int = 0
     n_phases: int = 3
     guards_at_once: bool = True  # six guards, each a costly function (`jaxdem.integrate._events`)
 
+    def coefficients(self, args: ObliqueArgs) -> ObliqueCoefficients:
+        return args.p if self.law is None else args.p._replace(law=self.law)
+
     def acceleration(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
-        return field._rhs(v, _ctx(phase, memory), args.p)
+        return field._rhs(v, _ctx(phase, memory), self.coefficients(args))
 
     def guards(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
-        return field._guards(v, _ctx(phase, memory), args.p)
+        return field._guards(v, _ctx(phase, memory), self.coefficients(args))
 
     def jump(self, phase, index, x, v, memory: ObliqueEnd, args: ObliqueArgs):
         """`_jump` at the landed state, the index by the chain's tie rule (`_tie`), one event
         more; the state goes on from the jumped one ($F_s$ set on a re-stick)."""
+        p = self.coefficients(args)
         c = memory._replace(ctx=_ctx(phase, memory))
-        index = field._tie(field._guards(v, c.ctx, args.p), v, index)
-        nxt = field._jump(c, v[8], v, index, args.p)._replace(k=c.k + 1)
+        index = field._tie(field._guards(v, c.ctx, p), v, index)
+        nxt = field._jump(c, v[8], v, index, p)._replace(k=c.k + 1)
         return nxt.ctx[0].astype(jnp.int32), x, nxt.y, nxt
 
     def status(self, phase, x, v, memory: ObliqueEnd, args: ObliqueArgs) -> Array:
@@ -93,7 +105,7 @@ class ObliqueSystem:
         inf for JKR, whose field on its clock is polynomial in $u$."""
         speed = jnp.abs(v[1])
         tau = v[0] / jnp.where(speed > 0, speed, 1.0)
-        graded = (speed > 0) & (args.p.law != JKR)
+        graded = (speed > 0) & (self.coefficients(args).law != JKR)
         return jnp.where(graded, jnp.maximum(tau, 0.0), jnp.inf)
 
     def integrands(self, phase, x, v, memory, args) -> Array:
@@ -122,34 +134,51 @@ def default_max_steps(steps: Array) -> Array:
     return (60 * steps + 4000).astype(jnp.int32)
 
 
-def _solve_gear(p: ObliqueCoefficients, steps: Array) -> ObliqueEnd:
+def _solve_gear(
+    p: ObliqueCoefficients, steps: Array, law: int | None = None, landing: int | None = None
+) -> tuple[ObliqueEnd, Array]:
     """A batch (1-D fields) of oblique impacts by `gear_solve_batch` at `steps` steps per
-    contact time (a traced scalar: one program for every count)."""
+    contact time (a traced scalar: one program for every count): the ends and the Gear steps
+    taken. `law`: the normal law, static (`ObliqueSystem.law`), or None (traced); `landing`:
+    the landing buffer's lanes (default 1/`LANES_PER_LANDING` of the lanes)."""
     c0 = jax.vmap(field._start)(p)
     args = ObliqueArgs(p, contact_time(p) / steps)
     options = GearOptions(max_steps=default_max_steps(steps))
     x0 = jnp.zeros_like(c0.y)
     phase0 = c0.ctx[:, 0].astype(jnp.int32)
-    sol = gear_solve_batch(ObliqueSystem(), x0, c0.y, phase0, c0, args, options)
-    end = sol.memory
-    return end._replace(
+    if landing is None:
+        landing = max(1, p.u0.shape[0] // LANES_PER_LANDING)
+    system = ObliqueSystem(law=law)
+    sol = gear_solve_batch(system, x0, c0.y, phase0, c0, args, options, landing_lanes=landing)
+    end = sol.memory._replace(
         t=sol.v[:, 8],
         y=sol.v,
         ok=sol.status == ENDED,
         potential=jax.vmap(potential)(sol.v[:, 0], p),
     )
+    return end, sol.n_steps
 
 
 # Kept on disk once traced (`persistent_jit`, with `jaxdem.configure()`).
-_solve_gear_jit = persistent_jit(_solve_gear, outputs=(ObliqueEnd,))
+_solve_gear_jit = persistent_jit(_solve_gear, static_argnums=(2,), outputs=(ObliqueEnd,))
 
 
-def solve_oblique_gear(p: ObliqueCoefficients, steps_per_contact=DEFAULT_STEPS_PER_CONTACT):
+def solve_oblique_gear(
+    p: ObliqueCoefficients,
+    steps_per_contact=DEFAULT_STEPS_PER_CONTACT,
+    *,
+    law: int | None = None,
+    with_steps: bool = False,
+):
     """One impact (scalar fields) or a batch over the broadcast shape of the fields, by Gear
     at `steps_per_contact` steps per contact time: the same `ObliqueEnd` as
-    `jaxdem.integrate.solve_oblique` (`ok`: the solve ended within its step budget)."""
+    `jaxdem.integrate.solve_oblique` (`ok`: the solve ended within its step budget). `law`: a
+    Python int (`HERTZ`, `DMT`, `JKR`) that `p.law` holds in every lane compiles a program for
+    that law alone (a fifth cheaper per step for Hertz, bench_oblique); None (default): one
+    program for every law. With `with_steps`, `(end, n_steps)`, the Gear steps of each impact."""
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in p))
     flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
     steps = jnp.asarray(steps_per_contact, flat.u0.dtype)
-    end = _solve_gear_jit(flat, steps)
-    return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)
+    end, n_steps = _solve_gear_jit(flat, steps, law)
+    end = jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)
+    return (end, n_steps.reshape(shape)) if with_steps else end
