@@ -78,10 +78,17 @@ class _Lanes:
     status a `lax.switch` on its phase (`_by_phase`)."""
 
     def __init__(
-        self, system, options: GearOptions, dtype, n_lanes: int, capacity: int, x_ndim: int = 0
+        self,
+        system,
+        options: GearOptions,
+        dtype,
+        n_lanes: int,
+        capacity: int,
+        x_ndim: int = 0,
+        gather: bool = False,
     ):
         self.system, self.options = system, options
-        self.n_lanes, self.capacity = n_lanes, capacity
+        self.n_lanes, self.capacity, self.gather = n_lanes, capacity, gather
         # A lane's Nordsieck vector is (6,) + its x's shape (a vector for the oblique system).
         self.c = jnp.asarray(options.corrector, dtype).reshape((6,) + (1,) * x_ndim)
         self.dtype = dtype
@@ -173,7 +180,17 @@ class _Lanes:
             sub = self.map(self.landed_step)(k, steps, args)
             return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), k, sub)
 
-        return lax.cond(jnp.any(flag), with_landing, lambda k: k, k)
+        return lax.cond(self.land_now(k, flag), with_landing, lambda k: k, k)
+
+    def land_now(self, k: _Carry, flag: Array) -> Array:
+        """Whether this iteration lands: where any lane is flagged, or (`gather`) once the
+        flagged lanes fill the buffer in proportion to the running ones (at least one), so that
+        a costly landing runs full; a flagged lane waits with its state (results unchanged)."""
+        if not self.gather:
+            return jnp.any(flag)
+        running = jnp.sum(self.running(k))
+        quota = jnp.maximum(1, (running * self.capacity) // self.n_lanes)
+        return jnp.sum(flag) >= quota
 
     def end_of(self, k: _Carry, args) -> GearSolution:
         """A lane's solution: its status, its state where the stop guard crossed (if it did
@@ -205,6 +222,7 @@ def gear_solve_batch(
     options: GearOptions = GearOptions(),
     landing_lanes: int | None = None,
     lanes: int | None = None,
+    gather_landings: bool = False,
 ) -> GearSolution:
     r"""`gear_solve` over a batch of independent lanes (every input has a leading lane axis),
     written over the batch so that the common step stays cheap.
@@ -223,6 +241,12 @@ def gear_solve_batch(
     `locate_events=False` and recording are not supported here (use `gear_solve` under `vmap`
     or `lax.map`). Returns a `GearSolution` with a lane axis.
 
+    **Gathered landings.** With `gather_landings`, an iteration lands only once the flagged
+    lanes fill the buffer in proportion to the running lanes (`_Lanes.land_now`); until then
+    they wait with their state. For a system whose landing costs many ordinary steps (the
+    oblique impact's six guards) the landing then runs full every few iterations instead of
+    nearly empty every iteration; each lane's steps, and so its result, are the same.
+
     **Work queue.** With `lanes` smaller than the number of inputs, only `lanes` solves run at a
     time: a lane whose solve ends hands its result over and takes the next input, so the cost
     follows the mean number of steps, not the maximum.
@@ -239,7 +263,7 @@ def gear_solve_batch(
     x0 = jnp.asarray(x0, dtype)
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_items,))
-    batch = _Lanes(system, options, dtype, n_lanes, capacity, x0.ndim - 1)
+    batch = _Lanes(system, options, dtype, n_lanes, capacity, x0.ndim - 1, gather_landings)
     inputs = (x0, v0, phase0, memory0, args)
     first = jnp.arange(n_lanes)
     carry = batch.map(batch.init)(*_take(inputs, first))

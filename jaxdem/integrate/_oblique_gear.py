@@ -135,7 +135,11 @@ def default_max_steps(steps: Array) -> Array:
 
 
 def _solve_gear(
-    p: ObliqueCoefficients, steps: Array, law: int | None = None, landing: int | None = None
+    p: ObliqueCoefficients,
+    steps: Array,
+    law: int | None = None,
+    landing: int | None = None,
+    gather: bool = True,
 ) -> tuple[ObliqueEnd, Array]:
     """A batch (1-D fields) of oblique impacts by `gear_solve_batch` at `steps` steps per
     contact time (a traced scalar: one program for every count): the ends and the Gear steps
@@ -149,7 +153,9 @@ def _solve_gear(
     if landing is None:
         landing = max(1, p.u0.shape[0] // LANES_PER_LANDING)
     system = ObliqueSystem(law=law)
-    sol = gear_solve_batch(system, x0, c0.y, phase0, c0, args, options, landing_lanes=landing)
+    sol = gear_solve_batch(
+        system, x0, c0.y, phase0, c0, args, options, landing_lanes=landing, gather_landings=gather
+    )
     end = sol.memory._replace(
         t=sol.v[:, 8],
         y=sol.v,

@@ -34,12 +34,13 @@ import numpy as np  # noqa: E402
 def best_of(f, repeats: int) -> tuple[float, object]:
     """The best wall time of `repeats` calls of `f` (compiled by a first call), and its result."""
     out = jax.block_until_ready(f())
-    best = np.inf
-    for _ in range(repeats):
+
+    def once() -> float:
         t = time.perf_counter()
-        out = jax.block_until_ready(f())
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        jax.block_until_ready(f())
+        return time.perf_counter() - t
+
+    return min(once() for _ in range(repeats)), out
 
 
 def main() -> None:
@@ -61,14 +62,11 @@ def main() -> None:
     p = jaxdem.Params(*(jnp.asarray(x, jnp.float64) for x in p))
     speeds = np.geomspace(0.1, 5.0, n)
     angles = np.linspace(0.0, 80.0, n)[np.random.default_rng(0).permutation(n)]
-    material = dict(
-        radius=float(p.r_eff),
-        density=float(p.density),
-        youngs_modulus=float(p.youngs_modulus),
-        poisson_ratio=float(p.poisson_ratio),
-        target_youngs_modulus=float(p.target_youngs_modulus),
-        alpha_d=float(p.alpha_d),
-    )
+    # The pair as the oblique solve's sphere on a flat: radius R_eff, mass m_eff (the density
+    # times mass_factor), the preset's target; no adhesion, the same damping.
+    names = ("youngs_modulus", "poisson_ratio", "target_youngs_modulus", "alpha_d")
+    material = {name: float(getattr(p, name)) for name in names}
+    material.update(radius=float(p.r_eff), density=float(p.density * p.mass_factor))
 
     def normal():
         return jaxdem.impact(p, speeds, "elastic", steps_per_contact=args.steps)
