@@ -1,5 +1,7 @@
 r"""The oblique impact of a sphere on a flat target: Hertz–Tsuji normal force, a tangential law
 (`jaxdem.contact`), rotation, and stick/slip as events of a hybrid system (docs/model.md §9).
+The system (field, guards, start, jumps) is `jaxdem.integrate._oblique_field`; this module is
+its diffrax chain of phases, `jaxdem.integrate._oblique_gear` its Gear solve (§9.11).
 
 **Set-up and signs.** A sphere (radius $R$, mass $m$, moment of inertia $I = jmR^2$, $j = 0.4$
 for a solid sphere) meets a flat target with normal approach speed $V_n > 0$, tangential
