@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._events import first_crossing, land, land_on_stop, needs_landing
+from ._events import first_crossing, guards_along, land, land_on_stop, needs_landing
 from ._scheme import (
     MAX_STEPS_REACHED,
     RUNNING,
@@ -106,14 +106,19 @@ class _Lanes:
         system = self.system
         k = k._replace(phase=phase)
         x, v = k.r[0], k.r[1] / k.dt
-        g = system.guards(k.phase, x, v, k.memory, args)
+        at_once = getattr(system, "guards_at_once", False)
+        if not at_once:
+            g = system.guards(k.phase, x, v, k.memory, args)
         dt = graded_step(system, k, args, self.options)
         r = _rescale(k.r, dt / k.dt)
+        slope0 = None
+        if at_once:  # the guards at the start and their slopes from one tangent
+            g, slope0 = guards_along(system, k, r, dt, args, jnp.zeros_like(dt))
         p = _predict(r)
         a_new = system.acceleration(k.phase, p[0], p[1] / dt, k.memory, args)
         r_new = p + self.c * (a_new * dt**2 / 2 - p[2])
         g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
-        flag = needs_landing(system, k, r, dt, g, g_new, args)
+        flag = needs_landing(system, k, r, dt, g, g_new, args, slope0)
         return r, dt, r_new, g, g_new, flag
 
     def cheap(self, k: _Carry, args):

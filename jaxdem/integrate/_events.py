@@ -244,11 +244,22 @@ def land_on_stop(system, stop_guard, k: _Carry, args, inside: Array):
     return x, v, span * dt, quadrature(system, phase, memory, nodes, span * dt, args)
 
 
-def needs_landing(system, k: _Carry, r, dt, g, g_new, args) -> Array:
+def guards_along(system, k: _Carry, r: Array, dt: Array, args, theta: Array):
+    """The guard vector at fraction `theta` of the step with Nordsieck vector `r`, and its
+    slope there (one tangent)."""
+
+    def guards(th):
+        return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)
+
+    return jax.jvp(guards, (theta,), (jnp.ones_like(theta),))
+
+
+def needs_landing(system, k: _Carry, r, dt, g, g_new, args, slope0=None) -> Array:
     """Whether a step may hold a guard crossing: a guard that starts $\\ge 0$ and ends $< 0$,
     or one that falls at the start of the step and rises at its end (an interior minimum, the
     only way it can dip below zero and return). Two slopes per guard along the step's
-    polynomial; `locate_crossing` does the rest, for the lanes this flags."""
+    polynomial; `locate_crossing` does the rest, for the lanes this flags. `slope0`: the
+    guards' slopes at the start, if known (`guards_at_once`: with `g`, from one tangent)."""
 
     def slope(theta, j):
         def guard(th):
@@ -258,14 +269,9 @@ def needs_landing(system, k: _Carry, r, dt, g, g_new, args) -> Array:
 
     one = jnp.ones_like(dt)
     if _guards_at_once(system):  # every guard's slope from one tangent of the guard vector
-
-        def slopes(theta):
-            def guards(th):
-                return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)
-
-            return jax.jvp(guards, (theta,), (jnp.ones_like(theta),))[1]
-
-        dips = (slopes(0.0 * one) < 0) & (slopes(one) > 0)
+        if slope0 is None:
+            slope0 = guards_along(system, k, r, dt, args, 0.0 * one)[1]
+        dips = (slope0 < 0) & (guards_along(system, k, r, dt, args, one)[1] > 0)
         return jnp.any((g >= 0) & ((g_new < 0) | dips))
     flags = []
     for j in range(system.n_guards):
