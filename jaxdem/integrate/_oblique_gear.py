@@ -45,7 +45,7 @@ DEFAULT_STEPS_PER_CONTACT = 400
 #: `ObliqueSystem.status` where an impact has ended (the contact ended, or captured).
 ENDED = 1
 #: Lanes per slot of the landing buffer (`gear_solve_batch`'s `landing_lanes`; its default is
-#: 8): an oblique landing locates six guards and costs some 50 ordinary steps, and a lane
+#: 8): an oblique landing locates six guards and costs some 15 ordinary steps, and a lane
 #: lands on 5-10 events, so a small buffer, full most iterations, is cheapest (bench_oblique:
 #: 1.4 us per lane-step at 1/64 of the lanes, 2.4 us at 1/8, 1024 lanes; results identical).
 LANES_PER_LANDING = 64
