@@ -117,8 +117,12 @@ class _Lanes:
         p = _predict(r)
         a_new = system.acceleration(k.phase, p[0], p[1] / dt, k.memory, args)
         r_new = p + self.c * (a_new * dt**2 / 2 - p[2])
-        g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
-        flag = needs_landing(system, k, r, dt, g, g_new, args, slope0)
+        slope1 = None
+        if at_once:  # the guards at the end and their slopes, on the corrected polynomial
+            g_new, slope1 = guards_along(system, k, r_new, dt, args, jnp.zeros_like(dt))
+        else:
+            g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
+        flag = needs_landing(system, k, r, dt, g, g_new, args, slope0, slope1)
         return r, dt, r_new, g, g_new, flag
 
     def cheap(self, k: _Carry, args):

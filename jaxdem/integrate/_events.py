@@ -254,12 +254,15 @@ def guards_along(system, k: _Carry, r: Array, dt: Array, args, theta: Array):
     return jax.jvp(guards, (theta,), (jnp.ones_like(theta),))
 
 
-def needs_landing(system, k: _Carry, r, dt, g, g_new, args, slope0=None) -> Array:
+def needs_landing(system, k: _Carry, r, dt, g, g_new, args, slope0=None, slope1=None) -> Array:
     """Whether a step may hold a guard crossing: a guard that starts $\\ge 0$ and ends $< 0$,
     or one that falls at the start of the step and rises at its end (an interior minimum, the
     only way it can dip below zero and return). Two slopes per guard along the step's
-    polynomial; `locate_crossing` does the rest, for the lanes this flags. `slope0`: the
-    guards' slopes at the start, if known (`guards_at_once`: with `g`, from one tangent)."""
+    polynomial; `locate_crossing` does the rest, for the lanes this flags. `slope0`, `slope1`:
+    the guards' slopes at the start and the end, if known (`guards_at_once`: each with the
+    guards there from one tangent, the end's on the corrected polynomial; a dip that the
+    predictor's end slope would show and the corrector's not lies within the corrector's
+    change of the end, where the guard's end value has crossed already)."""
 
     def slope(theta, j):
         def guard(th):
@@ -271,7 +274,9 @@ def needs_landing(system, k: _Carry, r, dt, g, g_new, args, slope0=None) -> Arra
     if _guards_at_once(system):  # every guard's slope from one tangent of the guard vector
         if slope0 is None:
             slope0 = guards_along(system, k, r, dt, args, 0.0 * one)[1]
-        dips = (slope0 < 0) & (guards_along(system, k, r, dt, args, one)[1] > 0)
+        if slope1 is None:
+            slope1 = guards_along(system, k, r, dt, args, one)[1]
+        dips = (slope0 < 0) & (slope1 > 0)
         return jnp.any((g >= 0) & ((g_new < 0) | dips))
     flags = []
     for j in range(system.n_guards):
