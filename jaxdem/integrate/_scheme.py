@@ -68,10 +68,12 @@ class HybridSystem(Protocol):
     # falls through zero where `status` becomes non-zero within a phase (no event). Gear then
     # ends the solve exactly there (`land_on_stop`).
 
-    # Optional attribute `guards_at_once`: True to screen and locate the guards as one vector
-    # (`needs_landing`: one tangent of the guard vector; `first_crossing`: one elementwise
-    # `locate_crossing`, the guards vmapped over their fractions of the step), so that a system
-    # with many costly guards is traced once per site, not once per guard. The same iterations.
+    # Optional attribute `guards_at_once`: True to screen and locate the guards as one vector,
+    # for a system with many costly guards: the batched screen takes the guards and their slopes
+    # at each end of a step from one tangent of the guard vector (`guards_along`, the end's on
+    # the corrected polynomial), and the landing runs one elementwise `locate_crossing`, the
+    # guards vmapped over their fractions of the step, so that they are traced once per site,
+    # not once per guard. The same iterations.
 
     # Optional attribute `n_phases`: None, or the number of phases, coded exactly
     # 0 .. n_phases - 1, where `acceleration`, `guards`, `singular_time` and `status` also
