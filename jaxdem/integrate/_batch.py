@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._events import first_crossing, land, land_on_stop, needs_landing
+from ._events import first_crossing, guards_along, land, land_on_stop, needs_landing
 from ._scheme import (
     MAX_STEPS_REACHED,
     RUNNING,
@@ -77,10 +77,20 @@ class _Lanes:
     `capacity` are landed per iteration. A lane alone runs unbatched, its cheap step and its
     status a `lax.switch` on its phase (`_by_phase`)."""
 
-    def __init__(self, system, options: GearOptions, dtype, n_lanes: int, capacity: int):
+    def __init__(
+        self,
+        system,
+        options: GearOptions,
+        dtype,
+        n_lanes: int,
+        capacity: int,
+        x_ndim: int = 0,
+        gather: bool = False,
+    ):
         self.system, self.options = system, options
-        self.n_lanes, self.capacity = n_lanes, capacity
-        self.c = jnp.asarray(options.corrector, dtype).reshape((6,))
+        self.n_lanes, self.capacity, self.gather = n_lanes, capacity, gather
+        # A lane's Nordsieck vector is (6,) + its x's shape (a vector for the oblique system).
+        self.c = jnp.asarray(options.corrector, dtype).reshape((6,) + (1,) * x_ndim)
         self.dtype = dtype
         alone = n_lanes == 1
         self.map = _one_lane if alone else jax.vmap
@@ -96,14 +106,23 @@ class _Lanes:
         system = self.system
         k = k._replace(phase=phase)
         x, v = k.r[0], k.r[1] / k.dt
-        g = system.guards(k.phase, x, v, k.memory, args)
+        at_once = getattr(system, "guards_at_once", False)
+        if not at_once:
+            g = system.guards(k.phase, x, v, k.memory, args)
         dt = graded_step(system, k, args, self.options)
         r = _rescale(k.r, dt / k.dt)
+        slope0 = None
+        if at_once:  # the guards at the start and their slopes from one tangent
+            g, slope0 = guards_along(system, k, r, dt, args, jnp.zeros_like(dt))
         p = _predict(r)
         a_new = system.acceleration(k.phase, p[0], p[1] / dt, k.memory, args)
         r_new = p + self.c * (a_new * dt**2 / 2 - p[2])
-        g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
-        flag = needs_landing(system, k, r, dt, g, g_new, args)
+        slope1 = None
+        if at_once:  # the guards at the end and their slopes, on the corrected polynomial
+            g_new, slope1 = guards_along(system, k, r_new, dt, args, jnp.zeros_like(dt))
+        else:
+            g_new = system.guards(k.phase, r_new[0], r_new[1] / dt, k.memory, args)
+        flag = needs_landing(system, k, r, dt, g, g_new, args, slope0, slope1)
         return r, dt, r_new, g, g_new, flag
 
     def cheap(self, k: _Carry, args):
@@ -170,7 +189,17 @@ class _Lanes:
             sub = self.map(self.landed_step)(k, steps, args)
             return jax.tree.map(lambda all_, part: _where_lanes(flag, part, all_), k, sub)
 
-        return lax.cond(jnp.any(flag), with_landing, lambda k: k, k)
+        return lax.cond(self.land_now(k, flag), with_landing, lambda k: k, k)
+
+    def land_now(self, k: _Carry, flag: Array) -> Array:
+        """Whether this iteration lands: where any lane is flagged, or (`gather`) once the
+        flagged lanes fill the buffer in proportion to the running ones (at least one), so that
+        a costly landing runs full; a flagged lane waits with its state (results unchanged)."""
+        if not self.gather:
+            return jnp.any(flag)
+        running = jnp.sum(self.running(k))
+        quota = jnp.maximum(1, (running * self.capacity) // self.n_lanes)
+        return jnp.sum(flag) >= quota
 
     def end_of(self, k: _Carry, args) -> GearSolution:
         """A lane's solution: its status, its state where the stop guard crossed (if it did
@@ -202,6 +231,7 @@ def gear_solve_batch(
     options: GearOptions = GearOptions(),
     landing_lanes: int | None = None,
     lanes: int | None = None,
+    gather_landings: bool = False,
 ) -> GearSolution:
     r"""`gear_solve` over a batch of independent lanes (every input has a leading lane axis),
     written over the batch so that the common step stays cheap.
@@ -220,6 +250,12 @@ def gear_solve_batch(
     `locate_events=False` and recording are not supported here (use `gear_solve` under `vmap`
     or `lax.map`). Returns a `GearSolution` with a lane axis.
 
+    **Gathered landings.** With `gather_landings`, an iteration lands only once the flagged
+    lanes fill the buffer in proportion to the running lanes (`_Lanes.land_now`); until then
+    they wait with their state. For a system whose landing costs many ordinary steps (the
+    oblique impact's six guards) the landing then runs full every few iterations instead of
+    nearly empty every iteration; each lane's steps, and so its result, are the same.
+
     **Work queue.** With `lanes` smaller than the number of inputs, only `lanes` solves run at a
     time: a lane whose solve ends hands its result over and takes the next input, so the cost
     follows the mean number of steps, not the maximum.
@@ -236,7 +272,7 @@ def gear_solve_batch(
     x0 = jnp.asarray(x0, dtype)
     v0 = jnp.asarray(v0, dtype)
     phase0 = jnp.broadcast_to(jnp.asarray(phase0, jnp.int32), (n_items,))
-    batch = _Lanes(system, options, dtype, n_lanes, capacity)
+    batch = _Lanes(system, options, dtype, n_lanes, capacity, x0.ndim - 1, gather_landings)
     inputs = (x0, v0, phase0, memory0, args)
     first = jnp.arange(n_lanes)
     carry = batch.map(batch.init)(*_take(inputs, first))
