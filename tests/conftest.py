@@ -40,6 +40,7 @@ GROUPED_MODULES = {
     "test_oblique",
     "test_oblique_fit",
     "test_oblique_adhesion",
+    "test_oblique_gear",
     # its derivatives of one impact share traces that only this process's memory holds (the
     # transformations' own: jvp, grad, vmap of `jaxdem.impact`): 124 s on one worker, ~250 s
     # of both workers' time when split

@@ -246,7 +246,7 @@ REFUSED = [
     (["--angle", "30"], "needs --friction"),
     (["--friction", "0.3", "--restitution", "0"], "--restitution"),
     (["--friction", "0.3", "--restitution", "0.9", "--alpha-d", "0.1"], "--alpha-d"),
-    (["--friction", "0.3", "--solver", "gear"], "--solver"),
+    (["--friction", "0.3", "--solver", "diffrax", "--steps-per-contact", "100"], "--solver gear"),
     (["--friction", "0.3", "--steps-per-contact", "100"], "--steps-per-contact"),
     (["--friction", "0.3", "--tangential-stiffness-ratio", "0"], "--tangential-stiffness-ratio"),
     (["--angle", "30", "--tangential-stiffness-ratio", "2"], "needs --friction"),

@@ -121,3 +121,34 @@ def test_error_falls_with_the_scheme_order(runs):
 def test_unknown_solver_refused():
     with pytest.raises(ValueError, match="solver"):
         oblique_impact_components(1.0, 0.5, 0.3, solver="euler", **MATERIAL)
+
+
+def test_command_line_sweep_on_gear(tmp_path, capsys):
+    """`jaxdem sweep ... --solver gear` (16 impacts: this module's lanes, so its compiled
+    programs) gives the diffrax sweep's rows within `TOL`, and says which solver ran;
+    `--steps-per-contact` is Gear's alone."""
+    import csv
+    import json
+
+    from jaxdem.cli._main import main
+
+    flags = ["sweep", "--model", "elastic", "--adhesion-force", "0", "--mass-factor", "1",
+             "--r-eff", "1e-3", "--density", "2500", "--youngs-modulus", "7e10",
+             "--poisson-ratio", "0.3", "--target-youngs-modulus", "inf", "--v0", "1",
+             "--restitution", "0.9", "--friction", "0.3", "--angle-range", "0:75:16"]  # fmt: skip
+    rows = {}
+    for solver in ("diffrax", "gear"):
+        path = str(tmp_path / f"{solver}.csv")
+        extra = ["--solver", "gear", "--steps-per-contact", "400"] if solver == "gear" else []
+        assert main([*flags, *extra, "--out", path, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["solver"] == solver
+        with open(path, encoding="utf-8") as f:
+            rows[solver] = list(csv.DictReader(f))
+    assert len(rows["gear"]) == LANES
+    for key in ("normal_restitution", "tangential_restitution", "angular_velocity"):
+        a, b = (np.array([float(r[key] or "nan") for r in rows[s]]) for s in ("gear", "diffrax"))
+        scale = 1.0 if key != "angular_velocity" else 1e3  # R omega' / V_n, R = 1 mm, V = 1 m/s
+        np.testing.assert_allclose(a / scale, b / scale, rtol=0, atol=TOL, err_msg=key)
+    assert [r["sliding"] for r in rows["gear"]] == [r["sliding"] for r in rows["diffrax"]]
+    assert main([*flags, "--steps-per-contact", "400", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "--solver gear" in capsys.readouterr().err

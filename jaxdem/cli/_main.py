@@ -70,7 +70,8 @@ def _add_impact(sub) -> None:
         "--solver",
         choices=["gear", "diffrax"],
         default=None,
-        help="integrator of a normal impact: gear (default) or the independent diffrax reference",
+        help="integrator: of a normal impact gear (default) or the independent diffrax "
+        "reference; of an oblique one diffrax (default) or gear (--steps-per-contact)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object, nothing else")
     p.add_argument(

@@ -263,15 +263,15 @@ def _check_flags(args: argparse.Namespace) -> None:
         raise UserError(f"--tangential-stiffness-ratio must be a finite number > 0, got {s:g}")
     if args.restitution is not None:
         _check_restitution(args)
+    gear = getattr(args, "solver", None) == "gear"
     not_taken = {
-        "--steps-per-contact": args.steps_per_contact is not None,
-        "--solver": getattr(args, "solver", None) is not None,
+        "--steps-per-contact": args.steps_per_contact is not None and not gear,
         "--plot": getattr(args, "plot", None) is not None,
         "--chunk-size": getattr(args, "chunk_size", None) is not None,
     }
     why = {
-        "--steps-per-contact": "its solve is diffrax's adaptive one (rtol 1e-10), no Gear steps",
-        "--solver": "it has one solver so far, diffrax's with the events (no Gear path yet)",
+        "--steps-per-contact": "its default solve is diffrax's adaptive one (rtol 1e-10), no "
+        "Gear steps (give --solver gear for Gear's)",
         "--plot": "it has no plot so far",
         "--chunk-size": "the oblique sweep is one vmapped solve",
     }
@@ -326,7 +326,10 @@ def oblique_setup(args: argparse.Namespace):
         tangential=tangential,
         model=model.name,
         stiffness_ratio=args.tangential_stiffness_ratio or 1.0,
+        solver=getattr(args, "solver", None) or "diffrax",
     )
+    if args.steps_per_contact is not None:
+        kwargs["steps_per_contact"] = args.steps_per_contact
     if model.name != "elastic":
         kwargs["surface_energy"] = float(params.surface_energy)
     mass = 4.0 / 3.0 * math.pi * kwargs["density"] * kwargs["radius"] ** 3
@@ -336,7 +339,7 @@ def oblique_setup(args: argparse.Namespace):
         normal_law=OBLIQUE_LAWS[model.name],
         tangential_model=tangential,
         tangential_stiffness_ratio=kwargs["stiffness_ratio"],
-        solver="diffrax",
+        solver=kwargs["solver"],
         restitution_set=args.restitution,
         inertia_factor=INERTIA_FACTOR,
         sphere_radius=kwargs["radius"],

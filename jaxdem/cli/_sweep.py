@@ -144,6 +144,13 @@ def add_sweep(sub) -> None:
     _add_range_arguments(p, ("v0", *PARAM_NAMES))
     add_model_arguments(p, oblique=True)
     add_oblique_arguments(p, sweep=True)
+    p.add_argument(
+        "--solver",
+        choices=["diffrax", "gear"],
+        default=None,
+        help="integrator of an oblique sweep: diffrax (default) or Gear's scheme "
+        "(--steps-per-contact)",
+    )
     _add_common(p)
     p.add_argument(
         "--out",
@@ -180,6 +187,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
         )
     if is_oblique(args):
         return run_oblique_sweep(args)
+    if args.solver is not None:
+        raise UserError("--solver is for an oblique sweep; a sweep of normal impacts runs Gear")
     axes = _axes(args, ("v0", *PARAM_NAMES))
     if "v0" not in axes:
         if args.v0 is None:
