@@ -89,6 +89,10 @@ SLOW = {
     # test_calibrate (calibration and the curve fit)
     "test_notebook_runs[gear_vs_diffrax.ipynb]",
     "test_notebook_runs[calibration.ipynb]",
+    # the inference of the limestone constants: its v_cs bisection and its derivatives of e^2
+    # in the inputs are the default run's (test_transforms: vmap of the v_cs, forward and reverse
+    # derivatives; test_sweep); its one optax step (smoke mode) is its own
+    "test_notebook_runs[infer_constants.ipynb]",
 }
 
 
