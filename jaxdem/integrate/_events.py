@@ -94,16 +94,10 @@ def _guards_at_once(system) -> bool:
 
 def _along_all(system, k: _Carry, r: Array, dt: Array, args):
     """`along` for every guard at once: guard `j` and its slope at fraction `theta[j]` of the
-    step, from one traced evaluation of the guards vmapped over the fractions."""
-
-    def at(th):
-        def guards(t):
-            return system.guards(k.phase, *_taylor(r, t, dt), k.memory, args)
-
-        return jax.jvp(guards, (th,), (jnp.ones_like(th),))
+    step, from one traced evaluation of the guards (`guards_along`) vmapped over the fractions."""
 
     def along(theta):
-        g, dg = jax.vmap(at)(theta)
+        g, dg = jax.vmap(lambda th: guards_along(system, k, r, dt, args, th))(theta)
         diagonal = jnp.arange(system.n_guards)
         return g[diagonal, diagonal], dg[diagonal, diagonal]
 
