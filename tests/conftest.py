@@ -80,6 +80,10 @@ SLOW = {
     "test_gear_and_diffrax_agree_at_the_threshold[force]",
     # the fit of (mu, s); the fit of mu, Python and command line: the rest of test_oblique_fit
     "test_recovers_friction_and_stiffness_ratio",
+    # the command line's fit with the DMT law and DMT's d e_t/d mu (a fit program of its own);
+    # the same command with Hertz-Tsuji: test_command_line_round_trip; the oblique derivatives
+    # against central differences: test_oblique.py; DMT and JKR in float32: test_oblique.py
+    "test_command_line_fits_an_adhesive_law",
     # four XLA host devices in a child; host-thread splits: test_sweep, test_impact
     "test_sharded_over_four_devices_matches_one",
     # twice the steps on random elastic-plastic batches; the high step count on the reference
