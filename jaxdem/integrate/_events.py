@@ -252,28 +252,18 @@ def needs_landing(system, k: _Carry, r, dt, g, g_new, args, slope0=None, slope1=
     """Whether a step may hold a guard crossing: a guard that starts $\\ge 0$ and ends $< 0$,
     or one that falls at the start of the step and rises at its end (an interior minimum, the
     only way it can dip below zero and return). Two slopes per guard along the step's
-    polynomial; `locate_crossing` does the rest, for the lanes this flags. `slope0`, `slope1`:
-    the guards' slopes at the start and the end, if known (`guards_at_once`: each with the
-    guards there from one tangent, the end's on the corrected polynomial; a dip that the
-    predictor's end slope would show and the corrector's not lies within the corrector's
-    change of the end, where the guard's end value has crossed already)."""
-
-    def slope(theta, j):
-        def guard(th):
-            return system.guards(k.phase, *_taylor(r, th, dt), k.memory, args)[j]
-
-        return jax.jvp(guard, (theta,), (jnp.ones_like(theta),))[1]
-
+    polynomial, every guard's from one tangent of the guard vector (`guards_along`: guard
+    `j`'s slope is that tangent's component `j`, the same arithmetic as its own, traced once
+    rather than once per guard); `locate_crossing` does the rest, for the lanes this flags.
+    `slope0`, `slope1`: the guards' slopes at the start and the end, if known
+    (`guards_at_once`: each with the guards there from one tangent, the end's on the corrected
+    polynomial; a dip that the predictor's end slope would show and the corrector's not lies
+    within the corrector's change of the end, where the guard's end value has crossed
+    already)."""
     one = jnp.ones_like(dt)
-    if _guards_at_once(system):  # every guard's slope from one tangent of the guard vector
-        if slope0 is None:
-            slope0 = guards_along(system, k, r, dt, args, 0.0 * one)[1]
-        if slope1 is None:
-            slope1 = guards_along(system, k, r, dt, args, one)[1]
-        dips = (slope0 < 0) & (slope1 > 0)
-        return jnp.any((g >= 0) & ((g_new < 0) | dips))
-    flags = []
-    for j in range(system.n_guards):
-        dips = (slope(0.0 * one, j) < 0) & (slope(one, j) > 0)
-        flags.append((g[j] >= 0) & ((g_new[j] < 0) | dips))
-    return jnp.any(jnp.stack(flags))
+    if slope0 is None:
+        slope0 = guards_along(system, k, r, dt, args, 0.0 * one)[1]
+    if slope1 is None:
+        slope1 = guards_along(system, k, r, dt, args, one)[1]
+    dips = (slope0 < 0) & (slope1 > 0)
+    return jnp.any((g >= 0) & ((g_new < 0) | dips))
