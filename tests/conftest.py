@@ -84,6 +84,9 @@ SLOW = {
     # the same command with Hertz-Tsuji: test_command_line_round_trip; the oblique derivatives
     # against central differences: test_oblique.py; DMT and JKR in float32: test_oblique.py
     "test_command_line_fits_an_adhesive_law",
+    # the reference's own derivative (its jvp, ~20 s of compilation) against Gear's; Gear's
+    # against the exact one and a central difference of the reference: test_reference
+    "test_reference_derivative_is_gears",
     # four XLA host devices in a child; host-thread splits: test_sweep, test_impact
     "test_sharded_over_four_devices_matches_one",
     # twice the steps on random elastic-plastic batches; the high step count on the reference

@@ -88,19 +88,12 @@ def grid():
     params, v0 = _grid()
     runs = {}
     for model in MODELS:
-        # The reference's own derivative on the elastic-plastic model only (its forward
-        # sensitivity there is the elaborate one, with the yield event; the grid's impacts that
-        # do not yield are elastic ones, so Antypov & Elliott's derivative checks it too). The
-        # elastic model's derivative is checked against the exact one and a central difference
-        # of the reference (`test_gear_derivative_against_reference_difference`, whose program
-        # this is): the jvp of the reference compiles for ~20 s, the plain one for ~4 s.
-        if model == MODELS[1]:
-            ref, d_ref = _solver(model, "diffrax", tangent=True)(params.alpha_d)
-        else:
-            ref, d_ref = _solver(model, "diffrax")(params.alpha_d), None
+        # The reference's own derivative is the slow tier's (`test_reference_derivative_is_gears`:
+        # its jvp compiles for ~20 s, the plain solve for ~4 s); Gear's is checked here against
+        # the exact one and a central difference of the reference.
         default, d_default = _solver(model, tangent=True)(params.alpha_d)
         runs[model] = dict(
-            ref=ref,
+            ref=_solver(model, "diffrax")(params.alpha_d),
             default=default,
             # The higher step count on the elastic-plastic model only: its grid holds yielding
             # and non-yielding impacts alike (the same compiled solve as `default`'s, whose
@@ -110,7 +103,6 @@ def grid():
                 if model == MODELS[1]
                 else None
             ),
-            d_ref=d_ref,
             d_default=d_default,
         )
     return params, v0, runs
@@ -241,12 +233,7 @@ def test_slow_exits_are_not_missed():
 def test_derivative_in_alpha(grid):
     r"""$\partial e/\partial\alpha_d$ (forward mode, under `jit` of the batched solve) against
     Antypov & Elliott's $de/d\alpha_d = -5\pi e/(5-\alpha_d^2)^{3/2}$ (no adhesion, no yield),
-    and Gear's against the reference's on the elastic-plastic model: its jvp here, a central
-    difference of its results for the elastic model (next test).
-
-    The reference's derivative is its own forward sensitivity (variational equations integrated
-    with the state, plus the event-time corrections; `jaxdem.integrate._reference`), an independent
-    derivative rather than diffrax's differentiated event location."""
+    for both models; the stuck impacts' derivative is 0."""
     params, v0, runs = grid
     alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))
     f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
@@ -263,20 +250,41 @@ def test_derivative_in_alpha(grid):
         stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
         # The stuck impacts keep e = 0 under a change of alpha_d: their derivative is 0.
         assert np.all(d_gear[stuck] == 0)
-        if runs[model]["d_ref"] is None:
-            continue
-        d_ref = np.asarray(runs[model]["d_ref"].restitution)
-        np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
-        assert np.all(d_ref[stuck] == 0)
-        # Every detached impact, adhesive or not, yielded or not, slow or fast: the two
-        # derivatives are computed independently (Gear's loop differentiated; the reference's
-        # variational equations and event-time corrections), and agree to 1e-6 (measured: 2e-8,
-        # 1.4e-7 on the slow adhesive impacts whose e is ill-conditioned).
-        adhesive = detached & (f_h0 < 0)
-        assert np.any(adhesive) and np.any(adhesive & (np.asarray(v0) < 0.1))
-        assert np.any(detached & np.asarray(ref.yielded))
-        err = np.abs(d_ref - d_gear) / np.where(d_gear != 0, np.abs(d_gear), 1.0)
-        assert np.all(err[detached] <= 1e-6), (model, err[detached])
+
+
+def test_reference_derivative_is_gears(grid):
+    r"""The reference's own $\partial e/\partial\alpha_d$ on the elastic-plastic model (its
+    forward sensitivity there is the elaborate one, with the yield event): the variational
+    equations integrated with the state, plus the event-time corrections
+    (`jaxdem.integrate._reference`), an independent derivative rather than diffrax's
+    differentiated event location. Against the exact one without adhesion or yield, and
+    against Gear's on every detached impact (slow tier: the reference's jvp compiles for
+    ~20 s; the default run checks Gear's against the exact derivative and a central difference
+    of the reference)."""
+    params, v0, runs = grid
+    model = MODELS[1]
+    ref, d_ref = _solver(model, "diffrax", tangent=True)(params.alpha_d)
+    gear = runs[model]["default"]
+    d_gear = np.asarray(runs[model]["d_default"].restitution)
+    d_ref = np.asarray(d_ref.restitution)
+    alpha = np.asarray(params.alpha_d * jnp.ones_like(v0))
+    f_h0 = np.asarray(params.adhesion_force * jnp.ones_like(v0))
+    e = _antypov_restitution(alpha)
+    exact = -5 * np.pi * e / (5 - alpha**2) ** 1.5
+    detached = np.asarray(ref.detached) & np.asarray(gear.detached)
+    plain = detached & (f_h0 == 0) & ~np.asarray(ref.yielded)
+    np.testing.assert_allclose(d_ref[plain], exact[plain], rtol=1e-6)
+    stuck = np.asarray(ref.stuck) & np.asarray(gear.stuck)
+    assert np.all(d_ref[stuck] == 0)
+    # Every detached impact, adhesive or not, yielded or not, slow or fast: the two
+    # derivatives are computed independently (Gear's loop differentiated; the reference's
+    # variational equations and event-time corrections), and agree to 1e-6 (measured: 2e-8,
+    # 1.4e-7 on the slow adhesive impacts whose e is ill-conditioned).
+    adhesive = detached & (f_h0 < 0)
+    assert np.any(adhesive) and np.any(adhesive & (np.asarray(v0) < 0.1))
+    assert np.any(detached & np.asarray(ref.yielded))
+    err = np.abs(d_ref - d_gear) / np.where(d_gear != 0, np.abs(d_gear), 1.0)
+    assert np.all(err[detached] <= 1e-6), err[detached]
 
 
 def test_gear_derivative_against_reference_difference(grid):

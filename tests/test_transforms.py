@@ -93,9 +93,11 @@ def test_forward_and_reverse_derivatives_are_antypov_elliott(alphas):
     np.testing.assert_allclose(jvp, exact, rtol=2e-3)
     np.testing.assert_allclose(jax.grad(lambda a: f(a).sum())(alphas), exact, rtol=2e-3)
     np.testing.assert_allclose(jax.vmap(jax.grad(e_of_alpha))(alphas), exact, rtol=2e-3)
-    # The scheme's own derivative: its central difference, to the difference's accuracy.
+    # The scheme's own derivative: its central difference, to the difference's accuracy (the
+    # values from the jvp's program, which returns them beside the tangents: no compile more).
     d = 1e-5
-    fd = (f(alphas + d) - f(alphas - d)) / (2 * d)
+    plus, minus = (jax.jvp(f, (alphas + s,), (jnp.ones_like(alphas),))[0] for s in (d, -d))
+    fd = (plus - minus) / (2 * d)
     np.testing.assert_allclose(jvp, fd, rtol=1e-6)
 
 
