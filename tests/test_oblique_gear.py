@@ -2,7 +2,7 @@
 
 One module fixture, one batch shape (`LANES`, the lanes of tests/test_oblique.py, so that the
 diffrax program is the one that module compiles), one compiled Gear program (the normal law and
-the step count are traced: the Hertz and DMT batches and both step counts run through it).
+the step count are traced: the Hertz, DMT and JKR batches and both step counts run through it).
 
 The tolerance: Gear's global error falls as $h^4$ (the 5-value corrector on the state, docs/model.md
 §9.11); at 100 steps per contact time it is below 1e-6 on these lanes (velocities in units of
@@ -28,13 +28,20 @@ ANGLES = np.array([0, 20, 45, 80, 10, 30, 60, 80, 0, 20, 45, 70, 20, 60, 5, 85.0
 ALPHA = np.array([0, 0, 0, 0, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0, 0, 0.2, 0.2])
 MU = np.array([0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 0.1, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.5, 0.5])
 OMEGA0 = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, -300, 200, 500, 300, -200, 0, 0.0])  # rad/s
-#: DMT's work of adhesion (J/m^2): strong enough to capture the slowest normal approaches.
+#: DMT's and JKR's work of adhesion (J/m^2): strong enough to capture the slowest normal
+#: approaches.
 SURFACE_ENERGY = 50.0
+MODELS = ("elastic", "dmt", "jkr")
+#: Gear's steps per contact time for each normal law. JKR's error is larger at a step count
+#: (its clock slows to the instability, the force rises steeply there): on these lanes, in
+#: e_t and R omega'/V_n, 2.9e-5, 2.8e-6, 1.2e-7 and 5.4e-9 at 200, 400, 800 and 1600 steps
+#: (the scheme's order), so it runs at 800 to meet `TOL` (the same compiled program).
+STEPS = {"elastic": 400, "dmt": 400, "jkr": 800}
 
 
 def solve(solver: str, model: str = "elastic", steps: int = 400):
     theta = np.radians(ANGLES)
-    extra = {"surface_energy": np.full(LANES, SURFACE_ENERGY)} if model == "dmt" else {}
+    extra = {"surface_energy": np.full(LANES, SURFACE_ENERGY)} if model != "elastic" else {}
     out = oblique_impact_components(
         np.cos(theta), np.sin(theta), MU, alpha_d=ALPHA, omega0=OMEGA0, model=model,
         solver=solver, steps_per_contact=steps, **extra, **MATERIAL,
@@ -45,9 +52,9 @@ def solve(solver: str, model: str = "elastic", steps: int = 400):
 @pytest.fixture(scope="module")
 def runs():
     return {
-        (solver, model): solve(solver, model)
+        (solver, model): solve(solver, model, STEPS[model])
         for solver in ("diffrax", "gear")
-        for model in ("elastic", "dmt")
+        for model in MODELS
     } | {("gear", "elastic", 100): solve("gear", steps=100)}
 
 
@@ -64,10 +71,11 @@ def _errors(a, b) -> dict[str, float]:
     }
 
 
-@pytest.mark.parametrize("model", ["elastic", "dmt"])
+@pytest.mark.parametrize("model", MODELS)
 def test_gear_agrees_with_diffrax(runs, model):
     """Normal and tangential restitution, spin, the sliding and capture decisions, the number
-    of events and the energy balance of every lane, Hertz–Tsuji and DMT."""
+    of events and the energy balance of every lane, Hertz–Tsuji, DMT and JKR (on its own state
+    and clock, the contact radius collapsing at the instability: `_oblique_normal`)."""
     ref, gear = runs["diffrax", model], runs["gear", model]
     assert gear.converged.all() and ref.converged.all()
     assert all(err < TOL for err in _errors(gear, ref).values()), _errors(gear, ref)
