@@ -87,6 +87,11 @@ SLOW = {
     # the reference's own derivative (its jvp, ~20 s of compilation) against Gear's; Gear's
     # against the exact one and a central difference of the reference: test_reference
     "test_reference_derivative_is_gears",
+    # the fit of mu through Gear's oblique solve (its own compiled fit, ~45 s cold): its curve
+    # and Jacobian against the diffrax fit's; Gear's oblique outcomes against the chain's, on
+    # three normal laws: test_oblique_gear; `--solver` of `jaxdem fit` refused where it does
+    # not apply: test_oblique_fit
+    "test_gear_fit_is_the_diffrax_fit",
     # four XLA host devices in a child; host-thread splits: test_sweep, test_impact
     "test_sharded_over_four_devices_matches_one",
     # twice the steps on random elastic-plastic batches; the high step count on the reference

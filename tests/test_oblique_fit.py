@@ -62,6 +62,31 @@ def test_recovers_the_friction_of_the_data(fitted):
     np.testing.assert_allclose(fitted.jacobian[slide, 0], expected, rtol=1e-3)
 
 
+def test_gear_fit_is_the_diffrax_fit(tmp_path, capsys, data, fitted):
+    """`solver="gear"`: the same data fitted through Gear's oblique solve (forward-mode
+    Jacobian through its loop) give the chain's fit, to Gear's accuracy at 400 steps per
+    contact time (its e_t within 1e-6 of the chain's: tests/test_oblique_gear.py): mu within
+    1e-5 of the diffrax fit's (|de_t/dmu| ~ 1-10 here), the curve within 1e-6; and `jaxdem fit
+    --solver gear` is the same fit (its compiled program)."""
+    gear = fit_friction(ANGLES, data, speed=SPEED, restitution=E, start=0.3, solver="gear",
+                        **AL2O3)  # fmt: skip
+    path = tmp_path / "et.csv"
+    path.write_text("angle,e_t\n" + "".join(f"{a!r},{e!r}\n" for a, e in zip(
+        ANGLES.tolist(), data.tolist(), strict=True)))  # fmt: skip
+    argv = ["fit", str(path), "--restitution", str(E), "--friction", "0.3", *FLAGS,
+            "--solver", "gear", "--steps-per-contact", "400", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["solver"] == "gear"
+    assert out["parameters"]["friction"]["value"] == pytest.approx(gear.friction, rel=1e-12)
+    assert gear.converged
+    assert abs(gear.friction / fitted.friction - 1) < 1e-5
+    np.testing.assert_allclose(gear.tangential_restitution, fitted.tangential_restitution,
+                               rtol=0, atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(gear.jacobian, fitted.jacobian, rtol=1e-4, atol=1e-6)
+    assert np.array_equal(gear.sliding, fitted.sliding)
+
+
 def test_gross_sliding_fit_is_the_closed_form():
     r"""In gross sliding the tangential impulse is mu times the normal one, so for e = 1 (no
     damping, no tensile tail) $e_t = 1 - \mu c_i$, $c_i = 2/\tan\theta_i$, exactly. The
@@ -218,6 +243,7 @@ REFUSED = [
     (GOOD, ["--model", "dmt", "--surface-energy", "0.1", "--restitution", "0.9"], "adhesive"),
     (GOOD, ["--model", "elastic-plastic"], "plastic"),
     (GOOD, ["--plot", "x.png"], "--plot"),
+    (GOOD, ["--steps-per-contact", "400"], "--solver gear"),
 ]
 
 
@@ -240,6 +266,8 @@ def test_command_line_needs_v0_and_keeps_the_oblique_flags_off_v0_e(tmp_path, ca
     curve.write_text("v0,e\n1,0.5\n2,0.6\n3,0.7\n")
     assert main(["fit", str(curve), "--friction", "0.3"]) == 2
     assert "angle,e_t curve only" in capsys.readouterr().err
+    assert main(["fit", str(curve), "--solver", "diffrax"]) == 2
+    assert "--solver are taken by a fit of an angle,e_t curve only" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -255,6 +283,8 @@ def test_command_line_needs_v0_and_keeps_the_oblique_flags_off_v0_e(tmp_path, ca
         (dict(speed=-1.0), "speed"),
         (dict(restitution=0.9, alpha_d=0.1), "restitution or alpha_d"),
         (dict(sigma=0.0), "sigma"),
+        (dict(solver="euler"), "solver"),
+        (dict(solver="gear", steps_per_contact=5), "steps_per_contact"),
     ],
 )
 def test_python_refusals(change, named):

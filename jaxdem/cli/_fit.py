@@ -61,6 +61,13 @@ def add_fit(sub) -> None:
     )
     add_model_arguments(p, oblique=True)
     add_oblique_arguments(p)
+    p.add_argument(
+        "--solver",
+        choices=["diffrax", "gear"],
+        default=None,
+        help="an angle,e_t curve: the integrator of its oblique impacts, diffrax (default) or "
+        "Gear's scheme (--steps-per-contact); a v0,e curve is fitted by Gear's",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, metavar="F.png", help="draw the fit here")
     p.add_argument(
@@ -168,11 +175,12 @@ def _run_fit(args: argparse.Namespace) -> int:
 
     if is_angle_curve(args.data):
         return run_oblique_fit(args)
-    oblique = [f for f in ("v0", "restitution") if getattr(args, f) is not None]
+    oblique = [f for f in ("v0", "restitution", "solver") if getattr(args, f) is not None]
     if is_oblique(args) or oblique:
         raise UserError(
-            "--v0, --angle, --friction, --omega0, --restitution and --tangential-model are "
-            f"taken by a fit of an angle,e_t curve only; {args.data} is a v0,e curve"
+            "--v0, --angle, --friction, --omega0, --restitution, --tangential-model and "
+            f"--solver are taken by a fit of an angle,e_t curve only; {args.data} is a v0,e "
+            "curve (fitted by Gear's scheme, --steps-per-contact)"
         )
     params = params_from_args(args)
     model = contact_model(args)

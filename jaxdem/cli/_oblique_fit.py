@@ -129,7 +129,6 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
             f"{args.data}: {len(angle)} point(s) for {len(names)} parameter(s): a fit needs more"
         )
     params, kwargs, settings = oblique_setup(args)
-    kwargs.pop("solver")  # (a fit has no --solver: `fit_friction` solves by diffrax)
     order = np.argsort(angle)
     a, e = np.asarray(angle)[order], np.asarray(e_t)[order]
     sig = None if sigma is None else np.asarray(sigma)[order]

@@ -41,7 +41,8 @@ from .._runtime.threads import lane_bucket, pad
 from .._runtime.traces import persistent_jit
 from ..contact import tangential_law
 from ._curve_fit import CURVE_ATOL, CURVE_RTOL, _with_jacobian
-from ._oblique import _check_material, _normal_law, oblique_impact
+from ._impact import DEFAULT_STEPS_PER_CONTACT, check_steps
+from ._oblique import OBLIQUE_SOLVERS, _check_material, _normal_law, oblique_impact
 
 Array = jax.Array
 
@@ -93,11 +94,14 @@ class FrictionFit(NamedTuple):
     converged: bool
 
 
-@functools.partial(persistent_jit, static_argnums=(0, 1, 2, 3))
-def _fit_mu(law, max_iter, fit, model, x0, angle, e_data, weights, speed, material):
+@functools.partial(persistent_jit, static_argnums=(0, 1, 2, 3, 4))
+def _fit_mu(
+    law, max_iter, fit, model, integrator, x0, angle, e_data, weights, speed, material, steps
+):
     r"""Minimise $\tfrac12|r(u)|^2$, $r_i = w_i(e_t(\theta_i; x_0e^{u}) - e_{t,i})$ over the
     parameters `fit` (friction first, then the stiffness ratio) with the normal law
-    `model`, by Levenberg–Marquardt,
+    `model`, each curve by `integrator` (`oblique_impact`'s `solver`; Gear's at `steps` steps per
+    contact time, a traced scalar), by Levenberg–Marquardt,
     stepped as `_curve_fit._fit_curve` does (the loss of every iterate kept; the curve and the
     Jacobian at the fit from the solver's state, no further solve). Also returns the Jacobian
     at the start (the refusal of data that cannot determine a parameter)."""
@@ -109,7 +113,8 @@ def _fit_mu(law, max_iter, fit, model, x0, angle, e_data, weights, speed, materi
         x = x0 * jnp.exp(u)
         if "stiffness_ratio" in fit:
             mat = {**mat, "stiffness_ratio": x[1]}
-        out = oblique_impact(v, a, x[0], tangential=law, model=model, **mat)
+        out = oblique_impact(v, a, x[0], tangential=law, model=model, solver=integrator,
+                             steps_per_contact=steps, **mat)  # fmt: skip
         e_t = out.tangential_restitution
         return (e_t - e) * w, (e_t, out.sliding, out.converged)
 
@@ -238,6 +243,8 @@ def fit_friction(
     start: float | None = None,
     sigma: Any = None,
     max_iter: int = 60,
+    solver: str = "diffrax",
+    steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
 ) -> FrictionFit:
     r"""Fit the friction coefficient $\mu$ to a measured curve $e_t(\theta)$ of a sphere on a
     flat target (`oblique_impact`, docs/model.md §9): $e_t = V'_t/V_t$ of the centre at the
@@ -252,7 +259,8 @@ def fit_friction(
     `fit = ("friction", "stiffness_ratio")` fits it too (in log form).
 
     Minimises $\tfrac12\sum_i w_i^2(e_t(\theta_i) - e_{t,i})^2$ by Levenberg–Marquardt
-    (`optimistix`; forward-mode Jacobian, at most `max_iter` iterations); `sigma` (a number or
+    (`optimistix`; forward-mode Jacobian, at most `max_iter` iterations), each curve solved by
+    `solver` (`oblique_impact`'s: `"diffrax"`, or `"gear"` at `steps_per_contact`); `sigma` (a number or
     one per point) is the standard error of the data, $w = 1/\sigma$ (default: equal weights,
     the error estimated from the residuals). In gross sliding (rigid body, $\tan\theta >
     3.5\mu(1+e)$) $e_t = 1 - \mu(1+e)/\tan\theta$ is linear in $\mu$ and the fit is the
@@ -261,6 +269,9 @@ def fit_friction(
     `ValueError` (naming the parameter) for bad input, a `fit` other than those two,
     $\theta = 0$ and data that cannot determine a fitted parameter (see the module)."""
     fit = _check_fit(fit)
+    if solver not in OBLIQUE_SOLVERS:
+        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
+    check_steps(steps_per_contact)
     if not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     a, e = _data(angle_deg, e_t, len(fit))
@@ -298,12 +309,14 @@ def fit_friction(
         int(max_iter),
         fit,
         model,
+        solver,
         jnp.asarray(x0, dtype),
         jnp.asarray(pad(a, lanes), dtype),
         jnp.asarray(pad(e, lanes), dtype),
         jnp.asarray(np.concatenate([w, np.zeros(lanes - n)]), dtype),
         jnp.asarray(speed, dtype),
         material,
+        jnp.asarray(steps_per_contact, dtype),
     )
     j0 = np.asarray(out[2])  # the Jacobian at the start
     for k, name in enumerate(fit):
