@@ -58,6 +58,38 @@ def wall(name, radius, **kw):
     return {**co.material(name), "radius": radius, **kw}
 
 
+@pytest.mark.parametrize(
+    ("solver", "program"),
+    [("diffrax", "_oblique._solve_batch_jit"), ("gear", "_oblique_gear._solve_gear_jit")],
+)
+def test_a_batch_runs_in_its_lane_bucket(monkeypatch, solver, program):
+    """5 impacts reach the compiled solve padded to their lane bucket, 16 lanes, with copies of
+    the last lane, discarded afterwards (`in_lane_bucket`: batches of 5 to 16 share one
+    compiled program): their outcome has 5 lanes, bit for bit the same impacts' lanes of a
+    batch of 16."""
+    import importlib
+
+    module, name = program.split(".")
+    module = importlib.import_module(f"jaxdem.integrate.{module}")
+    real, lanes = getattr(module, name), []
+
+    def spy(p, *rest):
+        lanes.append(np.shape(p.u0))
+        return real(p, *rest)
+
+    monkeypatch.setattr(module, name, spy)
+    theta = np.radians([10.0, 25.0, 40.0, 55.0, 70.0])
+    kw = dict(restitution=0.9, solver=solver, **wall("steel", 1e-3))
+    five = oblique_impact_components(np.cos(theta), np.sin(theta), 0.3, **kw)
+    sixteen = oblique_impact_components(
+        np.resize(np.cos(theta), 16), np.resize(np.sin(theta), 16), 0.3, **kw
+    )
+    assert lanes == [(16,), (16,)]
+    for name, a, b in zip(five._fields, five, sixteen, strict=True):
+        assert np.shape(a) == (5,), name
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[:5], err_msg=name)
+
+
 # ----------------------------------------------------------------------------------------------
 # Tests 1-3: the normal impact.
 

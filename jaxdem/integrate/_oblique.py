@@ -66,6 +66,7 @@ from ._oblique_field import (
     _rhs,
     _start,
     _tie,
+    in_lane_bucket,
 )
 from ._oblique_normal import potential
 
@@ -232,10 +233,10 @@ _solve_batch_jit = persistent_jit(_solve_batch, outputs=(ObliqueEnd,))
 
 def solve_oblique(p: ObliqueCoefficients) -> ObliqueEnd:
     """One impact (scalar fields), or a batch over the broadcast shape of the fields (one
-    vmapped program: its lanes run together)."""
+    vmapped program: its lanes run together, padded to their lane bucket, `in_lane_bucket`)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in p))
     if shape == ():
         return _solve_scaled_jit(p)
     flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
-    end = _solve_batch_jit(flat)
+    end = in_lane_bucket(_solve_batch_jit, flat)
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)

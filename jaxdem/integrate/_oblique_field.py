@@ -14,6 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .._runtime.threads import lane_bucket
 from ..contact import tangential_force_rate
 from ._oblique_normal import (
     HERTZ,
@@ -301,3 +302,19 @@ def _start(p: ObliqueCoefficients) -> ObliqueEnd:
         stuck=jnp.asarray(False),
     )
     return c0
+
+
+def in_lane_bucket(solve, flat: ObliqueCoefficients, *rest):
+    """`solve(flat, *rest)` on a batch of `n` lanes (1-D fields) padded to `lane_bucket(n)` lanes
+    with copies of its last lane, discarded afterwards, so that batches of similar sizes share
+    one compiled program, as `jaxdem.impact`'s do (a copy ends with its lane). A batch traced
+    by the caller's `jit`, `vmap` or derivative runs as it is (compiled as part of the caller's
+    program, for its shapes: padding would share nothing)."""
+    n = jnp.shape(flat[0])[0]
+    lanes = lane_bucket(n)
+    if lanes == n or any(isinstance(x, jax.core.Tracer) for x in (*flat, *rest)):
+        return solve(flat, *rest)
+    padded = ObliqueCoefficients(
+        *(jnp.concatenate([x, jnp.broadcast_to(x[-1], (lanes - n,) + x.shape[1:])]) for x in flat)
+    )
+    return jax.tree.map(lambda a: a[:n], solve(padded, *rest))

@@ -181,10 +181,11 @@ def solve_oblique_gear(
     `jaxdem.integrate.solve_oblique` (`ok`: the solve ended within its step budget). `law`: a
     Python int (`HERTZ`, `DMT`, `JKR`) that `p.law` holds in every lane compiles a program for
     that law alone (a fifth cheaper per step for Hertz, bench_oblique); None (default): one
-    program for every law. With `with_steps`, `(end, n_steps)`, the Gear steps of each impact."""
+    program for every law. With `with_steps`, `(end, n_steps)`, the Gear steps of each impact.
+    A batch runs padded to its lane bucket (`in_lane_bucket`)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in p))
     flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
     steps = jnp.asarray(steps_per_contact, flat.u0.dtype)
-    end, n_steps = _solve_gear_jit(flat, steps, law)
+    end, n_steps = field.in_lane_bucket(_solve_gear_jit, flat, steps, law)
     end = jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)
     return (end, n_steps.reshape(shape)) if with_steps else end
