@@ -40,7 +40,11 @@ def report_dir(tmp_path_factory) -> tuple[pathlib.Path, str]:
 @pytest.fixture(scope="module")
 def tables(report_dir) -> dict[int, list[dict]]:
     """Test number -> its table rows, numbers parsed."""
-    text = (report_dir[0] / "REPORT.md").read_text(encoding="utf-8")
+    return _tables(report_dir[0])
+
+
+def _tables(folder: pathlib.Path) -> dict[int, list[dict]]:
+    text = (folder / "REPORT.md").read_text(encoding="utf-8")
     out = {}
     for number, section in re.findall(r"^## Test (\d+):(.*?)(?=^## |\Z)", text, re.M | re.S):
         rows = [ln for ln in section.splitlines() if ln.startswith("|")][2:]
@@ -310,3 +314,28 @@ def test_command_line_contract(report_dir, tmp_path):
         assert main([*argv, str(foreign)]) == 2
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
     assert not (tmp_path / "x").exists()
+
+
+def test_the_suite_on_gear_agrees_as_on_diffrax(tmp_path, tables, capsys):
+    """`--solver gear`: every test's table, row for row, the diffrax run's to Gear's accuracy
+    at 400 steps per contact time (1e-6 of the impact's velocities: tests/test_oblique_gear.py;
+    1e-5 relative here, absolute where a value is 0) with the same verdicts; the report says
+    which solver ran. (The 16-lane Gear program of tests/test_oblique_gear.py: no compile of
+    its own.) `--solver` is the benchmark's alone."""
+    out = tmp_path / "gear"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        argv = ["reproduce", "--benchmark", "chung-ooi", "--smoke", "--solver", "gear"]
+        assert main([*argv, "--no-progress", "--out", str(out)]) == 0, err.getvalue()
+    assert "Gear's scheme at 400 steps" in (out / "REPORT.md").read_text(encoding="utf-8")
+    gear = _tables(out)
+    assert gear.keys() == tables.keys()
+    for number, rows in tables.items():
+        assert len(gear[number]) == len(rows), number
+        for g, d in zip(gear[number], rows, strict=True):
+            assert (g["material"], g["x"], g["quantity"]) == (d["material"], d["x"], d["quantity"])
+            assert g["jaxdem"] == pytest.approx(d["jaxdem"], rel=1e-5, abs=1e-5), (number, g, d)
+            assert g["verdict"] == d["verdict"], (number, g, d)
+    capsys.readouterr()
+    assert main(["reproduce", "--solver", "gear", "--out", str(tmp_path / "paper")]) == 2
+    assert "--benchmark chung-ooi only" in capsys.readouterr().err

@@ -42,6 +42,13 @@ def add_reproduce(sub) -> None:
         default="paper",
         help="which report: " + "; ".join(f"{k}: {v}" for k, v in BENCHMARKS.items()),
     )
+    p.add_argument(
+        "--solver",
+        choices=["diffrax", "gear"],
+        default=None,
+        help="--benchmark chung-ooi: the oblique solve's integrator, diffrax (default) or "
+        "Gear's scheme (400 steps per contact time)",
+    )
     p.add_argument("--smoke", action="store_true", help="tiny grids, under a minute (CI)")
     add_overwrite_argument(p)
     p.add_argument(
@@ -58,6 +65,11 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     from ..paper import chung_ooi_report, reproduce
     from ._common import UserError, claim_outputs
 
+    if args.solver is not None and args.benchmark != "chung-ooi":
+        raise UserError(
+            "--solver is taken by --benchmark chung-ooi only: the paper's report runs both "
+            "solvers (its Gear-against-diffrax section)"
+        )
     out = pathlib.Path(args.out)
     with contextlib.ExitStack() as stack:
         # A folder of jaxdem's own (its marker), new or empty: never one it did not write.
@@ -66,8 +78,13 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             claim_folder(out, "report folder")
         except OutputError as err:
             raise UserError(str(err)) from None
-        run = chung_ooi_report if args.benchmark == "chung-ooi" else reproduce
-        results = run(out, smoke=args.smoke, progress=not args.no_progress)
+        if args.benchmark == "chung-ooi":
+            results = chung_ooi_report(
+                out, smoke=args.smoke, progress=not args.no_progress,
+                solver=args.solver or "diffrax",
+            )  # fmt: skip
+        else:
+            results = reproduce(out, smoke=args.smoke, progress=not args.no_progress)
     t = results["timings"]["total"]
     load0, load1 = results["load"]
     print(f"report   {results['report']}")

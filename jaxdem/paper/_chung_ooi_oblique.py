@@ -25,6 +25,7 @@ from ._chung_ooi_pair import _pair_large_sphere_test
 from ._chung_ooi_runs import (
     SLIDING,
     TOL_MOMENTUM,
+    TOL_ROUNDING,
     TOL_SLIDING,
     BenchmarkRun,
     Panel,
@@ -69,6 +70,7 @@ def _angle_test(s: Settings) -> BenchmarkRun:
     for name in spec["materials"]:
         n = len(curve)
         out = solve(
+            solver=s.solver,
             normal_velocity=vn,
             tangential_velocity=vt,
             friction=mu,
@@ -139,6 +141,7 @@ def _tangential_test(s: Settings) -> BenchmarkRun:
     for name in spec["materials"]:
         n = len(curve)
         out = solve(
+            solver=s.solver,
             normal_velocity=vn,
             tangential_velocity=curve,
             friction=mu,
@@ -213,6 +216,7 @@ def _spin_test(s: Settings) -> BenchmarkRun:
     for name in spec["materials"]:
         n = len(curve)
         out = solve(
+            solver=s.solver,
             normal_velocity=vn,
             tangential_velocity=0.0,
             friction=mu,
@@ -282,6 +286,7 @@ def _pair_spin_test(s: Settings) -> BenchmarkRun:
         # (V_t = R*ω, spin ω): any split with V_c = 0 is the same problem. Each sphere takes
         # m*/m of the reduced impulse: R Δω₁ = (m*/m) R* Δω, ΔV_t,1 = (m*/m) ΔV_t.
         out = solve(
+            solver=s.solver,
             normal_velocity=vn,
             tangential_velocity=r * curve,
             friction=mu,
@@ -300,8 +305,8 @@ def _pair_spin_test(s: Settings) -> BenchmarkRun:
         w1, vt1 = curve + 0.5 * (r / big_r) * d_w, 0.5 * d_vt
         closed_vt, closed_w = co.no_slip_answer(np.zeros(n), curve)
         quantities = (
-            ("ω'₁ (rad/s)", w1, np.asarray(closed_w), 0.0),
-            ("V'_t,1 (m/s)", vt1, np.asarray(closed_vt), 0.0),
+            ("ω'₁ (rad/s)", w1, np.asarray(closed_w), TOL_ROUNDING),
+            ("V'_t,1 (m/s)", vt1, np.asarray(closed_vt), TOL_ROUNDING),
         )
         fine = _dense(curve, log=True)
         _add(
@@ -321,7 +326,8 @@ def _pair_spin_test(s: Settings) -> BenchmarkRun:
         f"two identical spheres, ±{spec['speed']:g} m/s ({vn:g} m/s relative), R = {big_r:g} m, "
         f"μ = {mu:g}, e = {e:g}, spins ω₁ = ω from {curve.min():g} to {curve.max():g} rad/s "
         "with the contact points moving together (V_c = 0); run as the pair's relative "
-        "problem on a wall (`pair_as_wall`); the closed form holds exactly (tolerance 0)"
+        "problem on a wall (`pair_as_wall`); the closed form holds exactly: to rounding, "
+        f"{TOL_ROUNDING:g} (the diffrax chain bit for bit, Gear to a few units in the last place)"
     )
     return BenchmarkRun(
         7,

@@ -20,6 +20,7 @@ spin: the one difference the big sphere's finite mass makes.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -50,7 +51,7 @@ TOL_SAME = 1e-9
 TOL_FINITE_MASS = 1e-5
 
 
-def _pair(c: dict) -> Any:
+def _pair(c: dict, solver: str) -> Any:
     """One lane chunk through `oblique_impact_pair`: sphere 1 at (V_n, 0) with spin ω0 on
     sphere 2 at rest; `flat` lanes (R2 = E2 = ∞) are test 6's sphere on a rigid plane."""
     n = len(c["vn"])
@@ -69,10 +70,11 @@ def _pair(c: dict) -> Any:
         poisson_ratio_2=c["nu"],
         omega_1=c["w0"],
         restitution=c["restitution"],
+        solver=solver,
     )
 
 
-def _run(spec: dict, w0: np.ndarray) -> dict:
+def _run(spec: dict, w0: np.ndarray, solver: str) -> dict:
     """Every material's pair and, in the same lanes, its test 6 (a flat) for the spins `w0`
     (one batch of `LANES` in the smoke run): material -> (pair, test 6) outcomes
     (`ObliquePairOutcome`s of numpy arrays)."""
@@ -90,7 +92,7 @@ def _run(spec: dict, w0: np.ndarray) -> dict:
     for k, field in (("rho1", "density"), ("e", "youngs_modulus"), ("nu", "poisson_ratio")):
         cols[k] = np.repeat([co.material(name)[field] for name in names], 2 * n)
     cols["rho2"] = spec["density_ratio"] * cols["rho1"]
-    out = in_lanes(_pair, cols)
+    out = in_lanes(functools.partial(_pair, solver=solver), cols)
     return {
         name: tuple(_lanes(out, (2 * i + k) * n, n) for k in (0, 1)) for i, name in enumerate(names)
     }
@@ -149,7 +151,7 @@ def _pair_large_sphere_test(s: Settings) -> BenchmarkRun:
         Panel("ω'₁/ω₀", [], logx=True, vlines=(1.0,), vlabel=SLIDING),
     ]
     rows: list = []
-    runs = _run(spec, w0)
+    runs = _run(spec, w0, s.solver)
     for name in spec["materials"]:
         pair, six = runs[name]
         m = co.material(name)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..studies import OBLIQUE_SOLVERS
 from ._chung_ooi_oblique import OBLIQUE_TESTS
 from ._chung_ooi_pair import TOL_FINITE_MASS, TOL_SAME
 from ._chung_ooi_runs import (
@@ -196,7 +197,7 @@ def _summary(runs: list[BenchmarkRun], timings: dict[str, float]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _header(smoke: bool, wall: float, load: tuple[float, float]) -> str:
+def _header(smoke: bool, wall: float, load: tuple[float, float], solver: str) -> str:
     import jax
     import jax.numpy as jnp
 
@@ -220,7 +221,13 @@ def _header(smoke: bool, wall: float, load: tuple[float, float]) -> str:
             "- The oblique solver (`jaxdem.studies.oblique_impact_components`): Hertz + Tsuji "
             "normal force (not clipped), the default tangential law `mindlin-rescaled` "
             "(k_t = 8G*a, incremental, rescaled by a/a_prev on unloading), no tangential damping, "
-            "stick/slip as events (docs/model.md §9).",
+            "stick/slip as events (docs/model.md §9); integrated by "
+            + (
+                "diffrax (the adaptive chain of phase solves, rtol 1e-10)."
+                if solver == "diffrax"
+                else "Gear's scheme at 400 steps per contact time, with the same events "
+                "(docs/model.md §9.11)."
+            ),
             "- The set-ups are as the public implementations of the suite read them (Kratos "
             "DEMApplication, Yade, PySPH; docs/model.md §9.6): the paper's own text was not "
             "available to check them against.",
@@ -275,16 +282,19 @@ def _write_csv(path: pathlib.Path, runs: list[BenchmarkRun]) -> None:
 
 
 def chung_ooi_report(
-    out_dir: str | os.PathLike, smoke: bool = False, progress: bool = True
+    out_dir: str | os.PathLike, smoke: bool = False, progress: bool = True, solver: str = "diffrax"
 ) -> dict[str, Any]:
     """Run the Chung & Ooi suite's tests 1–8 and write their figures, `chung_ooi_results.csv`
     and `REPORT.md` into `out_dir` (created).
 
     `smoke=True` runs a few points per test (CI, seconds). `progress` writes one line per
-    test to stderr. Returns `"report"` (the path), `"figures"` (names), `"tests"` (number →
+    test to stderr. `solver`: the oblique solve's, `"diffrax"` (default) or `"gear"` (Gear's
+    scheme at 400 steps per contact time, the same events; `ValueError` for another). Returns `"report"` (the path), `"figures"` (names), `"tests"` (number →
     `BenchmarkRun`: its rows and figure lines), `"timings"` (s, per test and `"total"`) and
     `"load"` (the 1-minute load average at start and end)."""
-    settings = SMOKE if smoke else FULL
+    if solver not in OBLIQUE_SOLVERS:
+        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
+    settings = (SMOKE if smoke else FULL)._replace(solver=solver)
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -311,7 +321,7 @@ def chung_ooi_report(
     _write_csv(out / CSV_NAME, runs)
     text = "\n".join(
         [
-            _header(smoke, wall, (load0, load1)),
+            _header(smoke, wall, (load0, load1), settings.solver),
             _summary(runs, timings),
             *(_section(run, timings[f"test {run.number}"]) for run in runs),
         ]
@@ -323,4 +333,5 @@ def chung_ooi_report(
         "tests": {run.number: run for run in runs},
         "timings": timings,
         "load": (load0, load1),
+        "solver": settings.solver,
     }

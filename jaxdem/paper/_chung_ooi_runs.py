@@ -20,6 +20,7 @@ Test 8 runs its two spheres through `jaxdem.studies.oblique_impact_pair` in the 
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -39,6 +40,11 @@ TOL_NORMAL, TOL_SLIDING = 1e-6, 2e-4
 #: there, so it is conserved (in every regime, rigid or compliant); Runge–Kutta keeps linear
 #: invariants to rounding.
 TOL_MOMENTUM = 1e-9
+#: Test 7, where no tangential force acts: exact to rounding. The diffrax chain returns the
+#: spin and the tangential velocity bit for bit; Gear's Nordsieck vector holds the state scaled
+#: by the step ($\Delta s\,y$, rescaled at every change of step), so its state carries
+#: rounding of a few units in the last place (measured: 4, relative 8.9e-16).
+TOL_ROUNDING = 1e-13
 #: Test 6: the friction impulse beyond the rigid body's that the tensile tail explains
 #: (3.3 % at e = 0.5 in full sliding, docs/model.md §9.2).
 TENSILE_EXCESS_BOUND = 0.04
@@ -64,13 +70,15 @@ REASONS = {
 class Settings(NamedTuple):
     """The grids: `speed_factors` (tests 1–2, times the test's speed), `restitutions` (test 3),
     `angles` (tests 4 and 6, deg), `tangential` (test 5, m/s), `spins` (test 7, rad/s); each a
-    pair (curve, table): the figure's points and the table's (a subset)."""
+    pair (curve, table): the figure's points and the table's (a subset); `solver`, the oblique
+    solve's (`oblique_impact`'s: "diffrax", or "gear" at its default steps per contact time)."""
 
     speed_factors: tuple
     restitutions: tuple
     angles: tuple
     tangential: tuple
     spins: tuple
+    solver: str = "diffrax"
 
 
 _T5 = (0.1, 0.5, 1.0, 2.0, 5.0, 8.0, 10.0, 11.0, 15.0, 20.0, 30.0, 50.0, 70.0)
@@ -177,20 +185,20 @@ def in_lanes(fn: Any, cols: dict[str, np.ndarray]) -> Any:
     return jax.tree.map(lambda *a: np.concatenate([np.asarray(x) for x in a])[:n], *parts)
 
 
-def _components(chunk: dict) -> Any:
+def _components(chunk: dict, solver: str) -> Any:
     vn, vt, mu = (chunk.pop(k) for k in ("normal_velocity", "tangential_velocity", "friction"))
-    return oblique_impact_components(vn, vt, mu, **chunk)
+    return oblique_impact_components(vn, vt, mu, solver=solver, **chunk)
 
 
-def solve(**cases: Any) -> Any:
+def solve(*, solver: str, **cases: Any) -> Any:
     """Every case (the `_COLUMNS` as arrays or scalars, broadcast) through the `LANES`-lane
-    program; an `ObliqueOutcome` of numpy arrays."""
+    program of `solver`; an `ObliqueOutcome` of numpy arrays."""
     missing = set(_COLUMNS) - set(cases)
     if missing:
         raise ValueError(f"solve: missing {sorted(missing)}")
     n = max(np.size(v) for v in cases.values())
     cols = {k: np.broadcast_to(np.asarray(v, float), (n,)) for k, v in cases.items()}
-    return in_lanes(_components, cols)
+    return in_lanes(functools.partial(_components, solver=solver), cols)
 
 
 def _material(name: str, n: int, **extra: Any) -> dict:
@@ -307,6 +315,7 @@ def _hertz_test(number: int, s: Settings) -> BenchmarkRun:
             cols = _material(name, n, radius=big_r)
             args = (mass, big_r, e / (1.0 - nu**2))
         out = solve(
+            solver=s.solver,
             normal_velocity=speeds,
             tangential_velocity=0.0,
             friction=0.0,
@@ -355,6 +364,7 @@ def _restitution_test(s: Settings) -> BenchmarkRun:
     rows = []
     for name in spec["materials"]:
         out = solve(
+            solver=s.solver,
             normal_velocity=spec["speed"],
             tangential_velocity=0.0,
             friction=0.0,

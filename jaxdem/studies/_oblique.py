@@ -245,7 +245,7 @@ def oblique_impact_components(
                 ru,
                 dref,
                 _ratio(tangential_velocity, vn),
-                _ratio(omega0, vn / r),
+                _ratio(omega0, vn, times=r),
                 normal_law,
                 adhesion,
                 lam,
@@ -256,11 +256,15 @@ def oblique_impact_components(
     return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star)
 
 
-def _ratio(x: Any, scale: Array) -> Array:
-    """x / scale, without a tangent where x is a concrete zero (no Jacobian column for it)."""
+def _ratio(x: Any, scale: Array, times: Any = 1.0) -> Array:
+    r"""x times / scale, without a tangent where x is a concrete zero (no Jacobian column for
+    it). $R\omega_0/V_n$ as `(omega0 * R) / V_n`, the form of $V_t/V_n$ where $V_t = R\omega_0$,
+    so that a contact point at rest ($V_c = V_t - R\omega_0 = 0$, Chung & Ooi's test 7) has
+    $V_c = 0$ exactly in the solver's units, not to rounding."""
     if not isinstance(x, jax.core.Tracer) and not np.any(np.asarray(x)):
-        return jnp.zeros(jnp.broadcast_shapes(np.shape(x), jnp.shape(scale)))
-    return jnp.asarray(x) / scale
+        shape = jnp.broadcast_shapes(np.shape(x), jnp.shape(scale), jnp.shape(times))
+        return jnp.zeros(shape)
+    return jnp.asarray(x) * times / scale
 
 
 def _outcome(end: ObliqueEnd, p: ObliqueCoefficients, vn, vt, omega0, r, mass, d_star):
