@@ -457,6 +457,8 @@ def test_float32_decides_what_float64_decides():
         vn, vt = (jnp.asarray(3.9 * f(th), jnp.float32) for f in (np.cos, np.sin))
         out32 = oblique_impact_components(vn, vt, 0.092, **kw)
     assert out32.tangential_restitution.dtype == jnp.float32
+    with jax.enable_x64(False), pytest.raises(ValueError, match='solver="gear" runs in float64'):
+        oblique_impact_components(vn, vt, 0.092, solver="gear", **kw)  # (before any solve)
     assert bool(np.all(out64.converged))
     assert not out64.sliding[0] and out64.sliding[-1]  # both regimes are in the test
     ok = np.asarray(out32.converged)
