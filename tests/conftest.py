@@ -78,6 +78,10 @@ SLOW = {
     # Thornton-Ning's force criterion at v_cs, both solvers; the displacement criterion there:
     # [displacement]; JKR's force criterion, both solvers: test_jkr_dmt_robust
     "test_gear_and_diffrax_agree_at_the_threshold[force]",
+    # ... and its displacement criterion (~20 s: the reference's Thornton-Ning program of its
+    # own); both solvers at 1.0001-1.003 v_cs: JKR, both criteria, test_jkr_dmt_robust; Gear
+    # against diffrax on Thornton-Ning: test_strong_damping_gear_agrees_with_diffrax
+    "test_gear_and_diffrax_agree_at_the_threshold[displacement]",
     # the fit of (mu, s); the fit of mu, Python and command line: the rest of test_oblique_fit
     "test_recovers_friction_and_stiffness_ratio",
     # the command line's fit with the DMT law and DMT's d e_t/d mu (a fit program of its own);
@@ -92,6 +96,11 @@ SLOW = {
     # three normal laws: test_oblique_gear; `--solver` of `jaxdem fit` refused where it does
     # not apply: test_oblique_fit
     "test_gear_fit_is_the_diffrax_fit",
+    # sensitivities() in grazing cases (~35 s: its 13-tangent program of its own): finite just
+    # above yield and v_cs, NaN and not smooth where stuck; jax.grad of the elastic-plastic
+    # impact in every parameter, finite and against central differences: test_impact; NaN
+    # derivatives of invalid inputs: test_trust
+    "test_gradients_are_finite_in_grazing_cases_and_flagged_where_the_outcome_jumps",
     # four XLA host devices in a child; host-thread splits: test_sweep, test_impact
     "test_sharded_over_four_devices_matches_one",
     # twice the steps on random elastic-plastic batches; the high step count on the reference
