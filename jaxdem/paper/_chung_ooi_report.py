@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..studies import OBLIQUE_SOLVERS
+from ..studies import check_oblique_solver
 from ._chung_ooi_oblique import OBLIQUE_TESTS
 from ._chung_ooi_pair import TOL_FINITE_MASS, TOL_SAME
 from ._chung_ooi_runs import (
@@ -289,11 +289,11 @@ def chung_ooi_report(
 
     `smoke=True` runs a few points per test (CI, seconds). `progress` writes one line per
     test to stderr. `solver`: the oblique solve's, `"diffrax"` (default) or `"gear"` (Gear's
-    scheme at 400 steps per contact time, the same events; `ValueError` for another). Returns `"report"` (the path), `"figures"` (names), `"tests"` (number →
+    scheme at 400 steps per contact time, the same events; `ValueError` for another).
+    Returns `"report"` (the path), `"figures"` (names), `"tests"` (number →
     `BenchmarkRun`: its rows and figure lines), `"timings"` (s, per test and `"total"`) and
     `"load"` (the 1-minute load average at start and end)."""
-    if solver not in OBLIQUE_SOLVERS:
-        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
+    check_oblique_solver(solver)
     settings = (SMOKE if smoke else FULL)._replace(solver=solver)
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -30,8 +30,8 @@ from ._curve_fit import law_parameters as law_parameters
 from ._impact import DEFAULT_STEPS_PER_CONTACT as DEFAULT_STEPS_PER_CONTACT
 from ._impact import impact as impact
 from ._lane_solve import ImpactConfig as ImpactConfig
-from ._oblique import OBLIQUE_SOLVERS as OBLIQUE_SOLVERS
 from ._oblique import ObliqueOutcome as ObliqueOutcome
+from ._oblique import check_oblique_solver as check_oblique_solver
 from ._oblique import oblique_impact as oblique_impact
 from ._oblique import oblique_impact_components as oblique_impact_components
 from ._oblique_fit import OBLIQUE_FITTABLE as OBLIQUE_FITTABLE

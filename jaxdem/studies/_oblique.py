@@ -200,9 +200,7 @@ def oblique_impact_components(
     §9.4), with `"gear"` in forward mode only (`jax.jvp`, `jax.jacfwd` through Gear's
     `while_loop`; JAX refuses `jax.grad` of it); concrete inputs are validated (`ValueError`
     naming the parameter)."""
-    if solver not in OBLIQUE_SOLVERS:
-        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
-    check_steps(steps_per_contact)
+    check_oblique_solver(solver, steps_per_contact)
     law = tangential_law(tangential)
     normal_law = _normal_law(model, surface_energy, restitution)
     w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
@@ -262,6 +260,14 @@ def oblique_impact_components(
     )
     end = solve_oblique(p) if solver == "diffrax" else solve_oblique_gear(p, steps_per_contact)
     return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star)
+
+
+def check_oblique_solver(solver: str, steps_per_contact: Any = DEFAULT_STEPS_PER_CONTACT) -> None:
+    """Refuse an oblique `solver` other than `OBLIQUE_SOLVERS`' and a step count that is not an
+    integer >= 10 (`ValueError` naming the parameter)."""
+    if solver not in OBLIQUE_SOLVERS:
+        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
+    check_steps(steps_per_contact)
 
 
 def _ratio(x: Any, scale: Array, times: Any = 1.0) -> Array:

@@ -41,8 +41,8 @@ from .._runtime.threads import lane_bucket, pad
 from .._runtime.traces import persistent_jit
 from ..contact import tangential_law
 from ._curve_fit import CURVE_ATOL, CURVE_RTOL, _with_jacobian
-from ._impact import DEFAULT_STEPS_PER_CONTACT, check_steps
-from ._oblique import OBLIQUE_SOLVERS, _check_material, _normal_law, oblique_impact
+from ._impact import DEFAULT_STEPS_PER_CONTACT
+from ._oblique import _check_material, _normal_law, check_oblique_solver, oblique_impact
 
 Array = jax.Array
 
@@ -269,9 +269,7 @@ def fit_friction(
     `ValueError` (naming the parameter) for bad input, a `fit` other than those two,
     $\theta = 0$ and data that cannot determine a fitted parameter (see the module)."""
     fit = _check_fit(fit)
-    if solver not in OBLIQUE_SOLVERS:
-        raise ValueError(f"solver must be one of {OBLIQUE_SOLVERS}, got {solver!r}")
-    check_steps(steps_per_contact)
+    check_oblique_solver(solver, steps_per_contact)
     if not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     a, e = _data(angle_deg, e_t, len(fit))
