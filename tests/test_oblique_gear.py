@@ -32,53 +32,59 @@ OMEGA0 = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, -300, 200, 500, 300, -200, 0, 0.0]
 #: approaches.
 SURFACE_ENERGY = 50.0
 MODELS = ("elastic", "dmt", "jkr")
-#: Gear's steps per contact time for each normal law. JKR's error is larger at a step count
-#: (its clock slows to the instability, the force rises steeply there): on these lanes, in
-#: e_t and R omega'/V_n, 2.9e-5, 2.8e-6, 1.2e-7 and 5.4e-9 at 200, 400, 800 and 1600 steps
-#: (the scheme's order), so it runs at 800 to meet `TOL` (the same compiled program).
-STEPS = {"elastic": 400, "dmt": 400, "jkr": 800}
+#: Fast, weakly adhesive JKR impacts (3 m/s, 0.5 J/m^2): JKR's clock dt/ds = (4u^3 - 1)/3 runs
+#: ~100 times faster at the turn than at first contact, so a step that follows only the contact
+#: time (before `clock_rate_at_turn`) left e_t 0.07 off here, marked converged.
+FAST = dict(speed=3.0, surface_energy=0.5)
 
 
-def solve(solver: str, model: str = "elastic", steps: int = 400):
+def solve(solver: str, model: str = "elastic", steps: int = 400, speed: float = 1.0,
+          surface_energy: float = SURFACE_ENERGY):  # fmt: skip
     theta = np.radians(ANGLES)
-    extra = {"surface_energy": np.full(LANES, SURFACE_ENERGY)} if model != "elastic" else {}
+    extra = {"surface_energy": np.full(LANES, surface_energy)} if model != "elastic" else {}
     out = oblique_impact_components(
-        np.cos(theta), np.sin(theta), MU, alpha_d=ALPHA, omega0=OMEGA0, model=model,
-        solver=solver, steps_per_contact=steps, **extra, **MATERIAL,
+        speed * np.cos(theta), speed * np.sin(theta), MU, alpha_d=ALPHA, omega0=speed * OMEGA0,
+        model=model, solver=solver, steps_per_contact=steps, **extra, **MATERIAL,
     )  # fmt: skip
     return type(out)(*(np.asarray(x) for x in out))
 
 
 @pytest.fixture(scope="module")
 def runs():
-    return {
-        (solver, model): solve(solver, model, STEPS[model])
-        for solver in ("diffrax", "gear")
-        for model in MODELS
-    } | {("gear", "elastic", 100): solve("gear", steps=100)}
+    return (
+        {
+            (solver, model): solve(solver, model)
+            for solver in ("diffrax", "gear")
+            for model in MODELS
+        }
+        | {(solver, "jkr-fast"): solve(solver, "jkr", **FAST) for solver in ("diffrax", "gear")}
+        | {("gear", "elastic", 100): solve("gear", steps=100)}
+    )
 
 
-def _spin(out):
+def _spin(out, speed: float = 1.0):
     """$R\\omega'/V_n$ (dimensionless, as the restitutions)."""
-    return out.angular_velocity * MATERIAL["radius"] / np.cos(np.radians(ANGLES))
+    return out.angular_velocity * MATERIAL["radius"] / (speed * np.cos(np.radians(ANGLES)))
 
 
-def _errors(a, b) -> dict[str, float]:
+def _errors(a, b, speed: float = 1.0) -> dict[str, float]:
     return {
         "e": np.nanmax(np.abs(a.normal_restitution - b.normal_restitution)),
         "e_t": np.nanmax(np.abs(a.tangential_restitution - b.tangential_restitution)),
-        "spin": np.nanmax(np.abs(_spin(a) - _spin(b))),
+        "spin": np.nanmax(np.abs(_spin(a, speed) - _spin(b, speed))),
     }
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", [*MODELS, "jkr-fast"])
 def test_gear_agrees_with_diffrax(runs, model):
     """Normal and tangential restitution, spin, the sliding and capture decisions, the number
     of events and the energy balance of every lane, Hertz–Tsuji, DMT and JKR (on its own state
-    and clock, the contact radius collapsing at the instability: `_oblique_normal`)."""
+    and clock, the contact radius collapsing at the instability: `_oblique_normal`; slow and
+    strongly adhesive, fast and weakly: `FAST`), all at 400 steps per contact time."""
     ref, gear = runs["diffrax", model], runs["gear", model]
     assert gear.converged.all() and ref.converged.all()
-    assert all(err < TOL for err in _errors(gear, ref).values()), _errors(gear, ref)
+    errors = _errors(gear, ref, FAST["speed"] if model == "jkr-fast" else 1.0)
+    assert all(err < TOL for err in errors.values()), errors
     np.testing.assert_array_equal(gear.sliding, ref.sliding)
     np.testing.assert_array_equal(gear.stuck, ref.stuck)
     np.testing.assert_array_equal(gear.n_phases, ref.n_phases)
@@ -86,7 +92,7 @@ def test_gear_agrees_with_diffrax(runs, model):
     assert np.abs(gear.energy_residual).max() < 0.1 * TOL
     np.testing.assert_allclose(gear.energy_friction, ref.energy_friction, rtol=0, atol=TOL *
                                ref.energy_initial.max())  # fmt: skip
-    if model == "elastic":  # both regimes are in the batch: rolling and gross sliding
+    if model in ("elastic", "jkr-fast"):  # both regimes are in the batch: rolling and sliding
         assert gear.sliding.any() and not gear.sliding.all()
     else:
         assert gear.stuck.any() and not gear.stuck.all()

@@ -15,9 +15,10 @@ and the bookkeeping of the turn, the re-stick, the capture and the end), the gua
 jump are `_guards` and `_jump` themselves, so that Gear lands on each guard's own crossing
 (`jaxdem.integrate._events`: per guard, on the step's polynomial) and restarts from the new
 mode. The energies are components of $y$ (no integrands). The base step is a contact time over
-`steps` (`step_size`), graded towards $\delta = 0$ where the Tsuji term $\delta^{1/4}$ and the
-Mindlin stiffness $\delta^{1/2}$ are singular (`singular_time`; the JKR field on its clock is
-polynomial in $u$: no grading).
+`steps` (`step_size`; for JKR over its clock's rate at the turn too, `clock_rate_at_turn`),
+graded towards $\delta = 0$ where the Tsuji term $\delta^{1/4}$ and the Mindlin stiffness
+$\delta^{1/2}$ are singular (`singular_time`; the JKR field on its clock is polynomial in $u$:
+no grading).
 """
 
 from __future__ import annotations
@@ -129,6 +130,26 @@ def contact_time(p: ObliqueCoefficients) -> Array:
     return HERTZ_CONTACT_TIME * (1.0 + 2.0 * well) ** -0.1
 
 
+def clock_rate_at_turn(p: ObliqueCoefficients) -> Array:
+    r"""$q_m = (4u_m^3 - 1)/3$, JKR's clock rate $dt/ds$ at the turn; 1 for the other laws
+    ($s = t$). Gear's step is fixed in $s$, so it is the contact time over the steps *and over*
+    $q_m$: the real-time step at the turn, $q_m\Delta s$, is then Hertz's, and finer towards the
+    ends, where $q \to 1$ (first contact) and 0 (the break). $u_m$ solves $\lambda(u^4 - u) =
+    \delta_m$ (three fixed-point steps, $u \leftarrow (u + \delta_m/\lambda)^{1/4}$, a
+    contraction for $u \ge 1$), $\delta_m = (1 + 2\phi\lambda)^{2/5}$ the undamped maximum
+    overlap with the well's bound $\phi\lambda$ added to the kinetic energy (`contact_time`).
+    Without it a fast, weakly adhesive impact ($\lambda \ll 1$: $u_m \approx \lambda^{-1/4}$,
+    $q_m \approx \tfrac43\lambda^{-3/4}$, ~100 at 3 m/s and $w = 0.5$ J/m² on a 1 mm glass
+    sphere) took a few steps in the middle of its contact and returned $e_t$ up to 0.4 off,
+    marked converged; the finer step takes 2.4-4 times as many steps (docs/model.md §9.11)."""
+    f = jnp.maximum(p.adhesion, 0.0)
+    ratio = (1.0 + 2.0 * f * p.lam) ** 0.4 / jnp.where(p.law == JKR, p.lam, 1.0)
+    u = (1.0 + ratio) ** 0.25
+    for _ in range(3):
+        u = (u + ratio) ** 0.25
+    return jnp.where(p.law == JKR, jnp.maximum((4.0 * u**3 - 1.0) / 3.0, 1.0), 1.0)
+
+
 def default_max_steps(steps: Array) -> Array:
     """The bound on Gear steps: `60 * steps + 4000` (as `jaxdem.impact`'s), an int32."""
     return (60 * steps + 4000).astype(jnp.int32)
@@ -146,7 +167,7 @@ def _solve_gear(
     taken. `law`: the normal law, static (`ObliqueSystem.law`), or None (traced); `landing`:
     the landing buffer's lanes (default 1/`LANES_PER_LANDING` of the lanes)."""
     c0 = jax.vmap(field._start)(p)
-    args = ObliqueArgs(p, contact_time(p) / steps)
+    args = ObliqueArgs(p, contact_time(p) / steps / clock_rate_at_turn(p))
     options = GearOptions(max_steps=default_max_steps(steps))
     x0 = jnp.zeros_like(c0.y)
     phase0 = c0.ctx[:, 0].astype(jnp.int32)
