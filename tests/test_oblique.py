@@ -440,31 +440,32 @@ def test_property_physical_range(theta, mu, speed):
         assert 3.0 / 7.0 - 1e-9 <= out.tangential_restitution[0] <= 1.0 + 1e-9
 
 
-def test_float32_decides_what_float64_decides():
+@pytest.mark.parametrize("solver", ["diffrax", "gear"])
+def test_float32_decides_what_float64_decides(solver):
     """With JAX's x64 mode off the solve runs in float32 (its dimensionless form keeps the numbers
-    of order one). On test 4's angles, above and below the sliding threshold, every impact it
-    calls converged decides sliding as float64 does, with e_t and omega' within 3e-4 (measured:
-    up to 1.1e-4, at 10 deg) and e within 1e-4 (the solver's tolerance follows the dtype); an
-    impact whose stick-slip sequence float32 cannot follow is marked unconverged, never returned
-    as converged (seen at 7.7 deg: docs/model.md §9.8)."""
+    of order one; the guards arm at `ARM_32`, above their rounding). On test 4's angles, above and
+    below the sliding threshold, every impact it calls converged decides sliding and capture as
+    float64 does, with e_t, omega' and e within 3e-4 of it (diffrax; measured: up to 1.1e-4, at
+    10 deg) and 1e-4 (Gear). An impact whose stick-slip sequence float32 cannot follow is marked
+    unconverged, never returned as converged (the diffrax chain, docs/model.md §9.8); Gear's
+    fixed steps converge on every lane here, as on all of a random box of 384 impacts (§9.11)."""
     angles = np.array([10.0, 25.0, 40.0, 60.0, 85.0])
     th = np.radians(angles)
     m = co.material(co.TESTS[4]["materials"][0])
-    kw = dict(restitution=0.98, radius=2.5e-3)
+    kw = dict(restitution=0.98, radius=2.5e-3, solver=solver)
     kw |= {k: m[k] for k in ("youngs_modulus", "poisson_ratio", "density")}
+    tol = 1e-4 if solver == "gear" else 3e-4
     out64 = oblique_impact_components(3.9 * np.cos(th), 3.9 * np.sin(th), 0.092, **kw)
     with jax.enable_x64(False):
         vn, vt = (jnp.asarray(3.9 * f(th), jnp.float32) for f in (np.cos, np.sin))
         out32 = oblique_impact_components(vn, vt, 0.092, **kw)
     assert out32.tangential_restitution.dtype == jnp.float32
-    with jax.enable_x64(False), pytest.raises(ValueError, match='solver="gear" runs in float64'):
-        oblique_impact_components(vn, vt, 0.092, solver="gear", **kw)  # (before any solve)
     assert bool(np.all(out64.converged))
     assert not out64.sliding[0] and out64.sliding[-1]  # both regimes are in the test
     ok = np.asarray(out32.converged)
-    assert ok.sum() >= 4, ok
+    assert ok.all() if solver == "gear" else ok.sum() >= 4, ok
     np.testing.assert_array_equal(np.asarray(out32.sliding)[ok], np.asarray(out64.sliding)[ok])
-    for field, rtol in (("tangential_restitution", 3e-4), ("angular_velocity", 3e-4),
+    for field, rtol in (("tangential_restitution", tol), ("angular_velocity", tol),
                         ("normal_restitution", 1e-4)):  # fmt: skip
         a, b = np.asarray(getattr(out32, field))[ok], np.asarray(getattr(out64, field))[ok]
         np.testing.assert_allclose(a, b, rtol=rtol, err_msg=field)
@@ -481,11 +482,11 @@ def test_float32_decides_what_float64_decides():
         assert bool(np.all(out64.converged)), model
         assert np.asarray(out64.stuck).tolist() == [model == "jkr"] + [False] * 4, model
         ok = np.asarray(out32.converged)
-        assert ok.sum() >= 4, (model, ok)
+        assert ok.all() if solver == "gear" else ok.sum() >= 4, (model, ok)
         for flag in ("sliding", "stuck"):
             a, b = np.asarray(getattr(out32, flag))[ok], np.asarray(getattr(out64, flag))[ok]
             np.testing.assert_array_equal(a, b, err_msg=f"{model} {flag}")
         rebound = ok & ~np.asarray(out64.stuck)
         for field in ("tangential_restitution", "angular_velocity", "normal_restitution"):
             a, b = (np.asarray(getattr(o, field))[rebound] for o in (out32, out64))
-            np.testing.assert_allclose(a, b, rtol=3e-4, err_msg=f"{model} {field}")
+            np.testing.assert_allclose(a, b, rtol=tol, err_msg=f"{model} {field}")

@@ -42,8 +42,15 @@ END_OVERLAP = 1e-9
 #: in float32 `LOCATED_32` (the guards' terms are of order one, their rounding ~1e-6 and, near
 #: first contact where the Tsuji terms grow as delta^(-3/4), more).
 LOCATED, LOCATED_32 = 1e-6, 1e-4
-#: The value at which a transition guard that started a mode at zero is armed (`_guards`).
-ARM = 1e-9
+#: The value at which a transition guard that started a mode at zero is armed (`_guards`),
+#: float64; in float32 `ARM_32`, above the guards' rounding (~1e-6: at 1e-9 a re-stick's stick
+#: guard rounds below -ARM at once, and the solve chatters between the modes at one instant).
+ARM, ARM_32 = 1e-9, 1e-5
+
+
+def _arm(dtype) -> float:
+    """`ARM` for `dtype`."""
+    return ARM if jnp.finfo(dtype).bits >= 64 else ARM_32
 
 
 class ObliqueCoefficients(NamedTuple):
@@ -161,15 +168,19 @@ def _transition_guard(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
 
 def _guards(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
     r"""(transition, tensile end, turn, contact end, re-arm, stuck): each falls through zero
-    where it fires. A transition guard starts a mode at zero (up to rounding); until it has risen to
-    `ARM` it is *unarmed* (`ctx[3] = 0`): then it fires at $-$`ARM` (a mode that has to be left
-    at once, which also catches a guard that starts slightly negative) and the re-arm guard
-    fires at $+$`ARM`, so a guard never masks the others in the minimum."""
+    where it fires. A transition guard starts a mode at zero (up to rounding); until it has risen
+    to `ARM` (`ARM_32` in float32) it is *unarmed* (`ctx[3] = 0`): then it fires at $-$`ARM` (a
+    mode that has to be left at once, which also catches a guard that starts slightly negative)
+    and the re-arm guard fires at $+$`ARM`, so a guard never masks the others in the minimum."""
     mode, turned, armed = ctx[0], ctx[2], ctx[3]
     one = jnp.ones_like(y[0])
     g = _transition_guard(y, ctx, p)
-    g0 = jnp.where(armed > 0, g, g + ARM)
-    rearm = jnp.where(armed > 0, one, ARM - g)
+    arm = _arm(y.dtype)
+    g0 = jnp.where(armed > 0, g, g + arm)
+    # Out of contact the transition guard is off (1): nothing to re-arm (else the re-arm guard
+    # would read arm - 1 at a contact's end and fire there, unlocated).
+    live = (y[0] > 0) | (p.law == JKR)
+    rearm = jnp.where((armed > 0) | ~live, one, arm - g)
     # F_n / delta^(1/4): the same zero as F_n, crossed transversally (damped Hertz-Tsuji only:
     # an adhesive contact holds under tension and breaks at its own exit).
     d = jnp.where(y[0] > 0, y[0], 0.0)
@@ -240,8 +251,8 @@ def _initial_mode(p: ObliqueCoefficients) -> tuple[Array, Array]:
 
 
 def _armed(y: Array, ctx: Array, p: ObliqueCoefficients) -> Array:
-    """1.0 where the mode's transition guard starts at or above `ARM`."""
-    return (_transition_guard(y, ctx, p) >= ARM).astype(y.dtype)
+    """1.0 where the mode's transition guard starts at or above `ARM` (`ARM_32`)."""
+    return (_transition_guard(y, ctx, p) >= _arm(y.dtype)).astype(y.dtype)
 
 
 def _jump(c: ObliqueEnd, t: Array, y: Array, index: Array, p: ObliqueCoefficients) -> ObliqueEnd:

@@ -192,8 +192,8 @@ def oblique_impact_components(
     tangential stiffness differs from Mindlin's, docs/model.md §9.3).
     `solver`: `"diffrax"` (default: the adaptive chain of phase solves) or `"gear"` (Gear's
     scheme at `steps_per_contact` steps per contact time, an integer >= 10, with the same
-    events; docs/model.md §9.11; float64 only: in float32 its stick–slip events go wrong
-    unmarked, so a float32 batch is refused, `ValueError` naming `solver`).
+    events; docs/model.md §9.11; in float32 too, where it converges on every impact of a random
+    box that the diffrax chain, on a few, marks unconverged).
 
     jit- and vmap-able; with `solver="diffrax"` differentiable in every numerical input in
     forward and reverse mode (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: docs/model.md
@@ -224,13 +224,6 @@ def oblique_impact_components(
     a_ref = law.reference_radius
     dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
     dtype = jnp.result_type(vn, d_star, w)
-    if solver == "gear" and jnp.finfo(dtype).bits < 64:
-        raise ValueError(
-            f'solver="gear" runs in float64 only, got {jnp.dtype(dtype).name} inputs (JAX\'s x64 '
-            "mode off): in float32 Gear's stick-slip events go wrong without a mark (DMT at 10 "
-            'and 25 deg: e_t -0.05 and 0.602 for 0.719 and 0.637, "converged"); use '
-            'solver="diffrax", whose float32 solve marks what it cannot follow'
-        )
     energy = mass * vn**2
     adhesion = {0: 0.0 * w, 1: 2.0, 2: 4.0}[normal_law] * math.pi * w * r * d_star / energy
     # JKR's length D = (2 pi w / E*)^(2/3) R^(1/3) over delta*; 1 for the other laws.
