@@ -165,6 +165,33 @@ def test_command_line_fits_an_adhesive_law(tmp_path, capsys):
     np.testing.assert_allclose(fit.jacobian[:, 0], fd, rtol=1e-5, atol=1e-7)
 
 
+def test_jkr_derivative_is_its_central_difference():
+    """d e_t/d mu through JKR (on its own state and clock, the contact radius collapsing at the
+    break): the fit's forward-mode Jacobian against central differences of the solve, and the
+    fit gives back the mu of JKR data (the same compiled programs as DMT's: the law is traced).
+    At 0.2 m/s and w = 5 J/m^2 the pull-off force 1.5 pi w R is ~0.5 % of the peak force; every
+    angle rebounds (this sphere's JKR sticking velocity is 2-5 mm/s)."""
+    kw = dict(model="jkr", surface_energy=W, alpha_d=ALPHA, **AL2O3)
+    out = oblique_impact(SLOW, jnp.asarray(ANGLES), MU, **kw)
+    assert np.all(np.asarray(out.converged)) and not np.any(np.asarray(out.stuck))
+    data = np.asarray(out.tangential_restitution)
+    fit = fit_friction(ANGLES, data, speed=SLOW, **kw)
+    assert fit.converged and abs(fit.friction / MU - 1) < 1e-6
+    # The solve's own noise, ~1e-8 in e_t, is amplified in a difference (~1e-8/h), its
+    # truncation grows as h^2 (near the sliding threshold, 20-30 deg, e_t(mu) curves): h = 2e-4
+    # keeps both below 2e-5 on every angle (measured, against derivatives up to 3.3 in size),
+    # so 1e-4 bounds the difference absolutely.
+    h = 2e-4
+    hi, lo = (oblique_impact(SLOW, jnp.asarray(ANGLES), fit.friction + d, **kw) for d in (h, -h))
+    fd = (np.asarray(hi.tangential_restitution) - np.asarray(lo.tangential_restitution)) / (2 * h)
+    np.testing.assert_allclose(fit.jacobian[:, 0], fd, rtol=0, atol=1e-4)
+    # At 80 deg it slides: e_t = 1 - mu J/(m V_t) falls with mu, beyond the rigid-body
+    # -(1 + e)/tan(theta) (the adhesive cap adds 2 mu F_po to the impulse); at 10 deg it
+    # micro-slips, and more friction returns more of the stored tangential energy.
+    e = float(np.asarray(out.normal_restitution)[-1])
+    assert fit.jacobian[-1, 0] < -(1 + e) / np.tan(np.radians(80.0)) < 0 < fit.jacobian[0, 0]
+
+
 #: (mu, s) of the two-parameter fit's data, and its angles: s moves e_t where the contact sticks
 #: or micro-slips (5-30 deg here), mu everywhere.
 MU_S, RATIO = 0.15, 0.6
