@@ -234,7 +234,8 @@ def no_work(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("the command did work before refusing its input")
 
-    for name in ("oblique_impact", "oblique_impact_components", "impact", "sweep"):
+    for name in ("oblique_impact", "oblique_impact_components", "oblique_impact_pair", "impact",
+                 "sweep"):  # fmt: skip
         monkeypatch.setattr(jaxdem.studies, name, forbidden)
 
 
@@ -258,6 +259,83 @@ def test_refusals(capsys, no_work, argv, named):
     """Bad oblique input: one line naming the flag, exit status 2, before any computation."""
     rigid = ["--mass-factor", "1", "--adhesion-force", "0", "--target-youngs-modulus", "inf"]
     assert main(["impact", "--v0", "1", *rigid, *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and named in err, err
+
+
+#: Two spheres (`--radius-1`, `--radius-2`): test 4's alumina sphere on a steel sphere of twice
+#: its radius, at rest and spinning, the flags of `AL2O3` less R_eff and the mass factor.
+PAIR = ["impact", "--v0", str(V0), "--friction", str(MU), "--restitution", str(E),
+        "--youngs-modulus", "380e9", "--poisson-ratio", "0.23", "--density", "4000",
+        "--adhesion-force", "0", "--radius-1", str(RADIUS), "--omega0", "120"]  # fmt: skip
+STEEL = ["--radius-2", "5e-3", "--density-2", "7800", "--target-youngs-modulus", "2e11",
+         "--target-poisson-ratio", "0.3", "--omega0-2", "-80"]  # fmt: skip
+
+
+def test_two_spheres_conserve_momentum(capsys):
+    """`jaxdem impact ... --radius-1 R1 --radius-2 R2`: sphere 1 at |V| and 30 deg onto sphere
+    2 at rest, both spinning. After the impact the linear momentum m1 v1 + m2 v2 is what
+    sphere 1 brought (both components), each sphere's angular momentum about the contact point
+    is kept (m1(v1t + j R1 w1), m2(v2t - j R2 w2): the contact force acts there, j = 0.4), the
+    kinetic energy lost is the damping and friction work of the relative motion, and the
+    relative normal velocity is e times the approach."""
+    code, r, _ = run(capsys, [*PAIR, *STEEL, "--angle", "30"])
+    assert code == 0 and r["valid"] and r["status"] == "detached"
+    s1, s2 = r["sphere_1"], r["sphere_2"]
+    m1, m2 = (4.0 / 3.0 * math.pi * rho * rad**3 for rho, rad in ((4000, RADIUS), (7800, 5e-3)))
+    assert s1["mass"] == pytest.approx(m1, rel=1e-12) and s2["mass"] == pytest.approx(m2, rel=1e-12)
+    th = math.radians(30.0)
+    vn, vt = V0 * math.cos(th), V0 * math.sin(th)
+    v1 = np.array([s1["normal_velocity"], s1["tangential_velocity"]])
+    v2 = np.array([s2["normal_velocity"], s2["tangential_velocity"]])
+    np.testing.assert_allclose(m1 * v1 + m2 * v2, [m1 * vn, m1 * vt], rtol=1e-12)
+    j, w1, w2 = 0.4, s1["angular_velocity"], s2["angular_velocity"]
+    assert m1 * (v1[1] + j * RADIUS * w1) == pytest.approx(
+        m1 * (vt + j * RADIUS * 120.0), rel=1e-12
+    )
+    assert m2 * (v2[1] - j * 5e-3 * w2) == pytest.approx(m2 * (0.0 - j * 5e-3 * -80.0), rel=1e-9)
+    assert (v2[0] - v1[0]) / vn == pytest.approx(E, abs=1e-7)
+
+    def kinetic(m, v, rad, w):
+        return 0.5 * m * (v @ v) + 0.5 * j * m * rad**2 * w**2
+
+    before = kinetic(m1, np.array([vn, vt]), RADIUS, 120.0) + kinetic(m2, np.zeros(2), 5e-3, -80.0)
+    after = kinetic(m1, v1, RADIUS, w1) + kinetic(m2, v2, 5e-3, w2)
+    lost = r["energy_damping"] + r["energy_friction"]
+    assert before - after == pytest.approx(lost, rel=1e-6)
+    assert w1 != 120.0 and w2 != -80.0  # the contact torque turned both
+
+
+def test_two_spheres_with_a_flat_are_the_wall(capsys, oblique_30):
+    """`--radius-2 inf`: sphere 2 is a flat (R* = R1, m* = m1), unmoved, and sphere 1 rebounds
+    as `jaxdem impact --angle 30` on the rigid plane says (the same solve)."""
+    rigid = ["--radius-2", "inf", "--target-youngs-modulus", "inf"]
+    code, r, _ = run(capsys, [*PAIR[:-2], *rigid, "--angle", "30"])
+    assert code == 0 and r["sphere_2"]["radius"] is None and r["sphere_2"]["mass"] is None
+    assert [r["sphere_2"][k] for k in ("normal_velocity", "tangential_velocity",
+                                       "angular_velocity")] == [0.0, 0.0, 0.0]  # fmt: skip
+    for key in ("normal_restitution", "tangential_restitution", "angular_velocity", "sliding"):
+        assert r[key] == pytest.approx(oblique_30[key], rel=1e-12), key
+    assert r["sphere_1"]["angular_velocity"] == pytest.approx(oblique_30["angular_velocity"],
+                                                             rel=1e-12)  # fmt: skip
+
+
+PAIR_REFUSED = [
+    (["--radius-2", "5e-3"], "need --radius-1 and --radius-2"),
+    (["--radius-2", "5e-3", "--r-eff", "1e-3"], "--r-eff is not taken"),
+    (["--radius-2", "5e-3", "--mass-factor", "1"], "--mass-factor is not taken"),
+    (["--radius-2", "0"], "--radius-2 must be > 0"),
+    (["--radius-2", "5e-3", "--density-2", "-1"], "--density-2"),
+    (["--radius-2", "inf", "--omega0-2", "10"], "--omega0-2 must be 0"),
+]
+
+
+@pytest.mark.parametrize(("argv", "named"), PAIR_REFUSED)
+def test_two_sphere_refusals(capsys, no_work, argv, named):
+    """Bad two-sphere input: one line naming the flag, exit status 2, before any computation;
+    `--radius-1` alone (the first case's mirror) and the oblique flags' own checks likewise."""
+    base = PAIR if "need --radius-1" not in named else [*PAIR[:-4], *PAIR[-2:]]
+    assert main([*base, *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and named in err, err
 

@@ -38,6 +38,7 @@ from ._oblique import (
     restitution_damping,
     run_oblique_impact,
 )
+from ._oblique_pair import PAIR_MAPPING, add_pair_arguments, is_pair, run_pair_impact
 from ._reproduce import add_reproduce
 from ._sweep import add_sweep
 from ._vcs import add_vcs
@@ -53,7 +54,7 @@ def _add_impact(sub) -> None:
         description="Simulate one normal impact of two adhesive particles (any contact law), "
         "or, with --angle/--friction/--omega0, one oblique impact of a sphere on a flat target "
         "(Hertz-Tsuji normal law, a tangential law, spin).",
-        epilog=MAPPING,
+        epilog=MAPPING + PAIR_MAPPING,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
@@ -66,6 +67,7 @@ def _add_impact(sub) -> None:
     )
     add_model_arguments(p, oblique=True)
     add_oblique_arguments(p)
+    add_pair_arguments(p)
     p.add_argument(
         "--solver",
         choices=["gear", "diffrax"],
@@ -89,6 +91,8 @@ def _run_impact(args: argparse.Namespace) -> int:
 
     from ..studies import OUTCOME_FIELDS, STATUS_NAMES, impact, invalid_reasons
 
+    if is_pair(args):
+        return run_pair_impact(args)
     if is_oblique(args):
         return run_oblique_impact(args)
     params = params_from_args(args)
