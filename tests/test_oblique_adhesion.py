@@ -53,12 +53,18 @@ LIMESTONE = jaxdem.limestone()
 FLUORESCEIN = jaxdem.material("ammonium-fluorescein-silicon")
 
 
-def snap_off_speed(params) -> float:
+def snap_off_speed(params, detachment: str = "displacement") -> float:
     r"""Thornton & Ning's $V_s = (2W/m)^{1/2}$, $W = 7.09(w^5R^4/E^{*2})^{1/3}$ (their eq. 57 for
     a sphere on a wall), with the coefficient in closed form, $4\pi(2\pi)^{2/3}(\tfrac3{20} +
-    \tfrac1{40}4^{-1/3})$."""
-    c = 4.0 * math.pi * (2.0 * math.pi) ** (2.0 / 3.0) * (0.15 + 0.025 * 4.0 ** (-1.0 / 3.0))
-    assert round(c, 2) == 7.09
+    \tfrac1{40}4^{-1/3})$: the JKR potential $U = \tfrac4{15}u^{10} - \tfrac23u^7 + \tfrac14u^4 +
+    \tfrac3{20}$ at the instability $u^3 = \tfrac14$. With the force criterion the contact breaks
+    at the force minimum $u^3 = \tfrac34$ instead: $U = \tfrac3{20} - \tfrac3{40}(\tfrac34)^{1/3}$,
+    a coefficient 3.50."""
+    u = {"displacement": 0.25, "force": 0.75}[detachment] ** (1.0 / 3.0)
+    c = 4.0 * math.pi * (2.0 * math.pi) ** (2.0 / 3.0)
+    c *= 4 / 15 * u**10 - 2 / 3 * u**7 + 0.25 * u**4 + 0.15
+    if detachment == "displacement":
+        assert round(c, 2) == 7.09
     w, r = float(params.surface_energy), float(params.r_eff)
     e_star = float(jaxdem.effective_modulus(params))
     work = c * (w**5 * r**4 / e_star**2) ** (1.0 / 3.0)
@@ -66,13 +72,17 @@ def snap_off_speed(params) -> float:
     return math.sqrt(2.0 * work / mass)
 
 
-@pytest.mark.parametrize("model", ["jkr", "dmt"])
-def test_normal_incidence_is_the_head_on_impact(model):
+@pytest.mark.parametrize(("model", "detachment"), [("jkr", "displacement"), ("jkr", "force"),
+                                                   ("dmt", None)])  # fmt: skip
+def test_normal_incidence_is_the_head_on_impact(model, detachment):
     """theta = 0: capture and e as `jaxdem.impact` with the same law and material (limestone,
-    alpha_d = 0.2: both captured and rebounding speeds), to Gear's tolerance."""
+    alpha_d = 0.2: both captured and rebounding speeds), to Gear's tolerance; JKR with either
+    detachment criterion."""
     v = np.array([0.004, 0.008, 0.0095, 0.0115, 0.0135, 0.02, 0.1, 1.0, 5.0])
-    ref = jaxdem.impact(LIMESTONE, v, model)
-    out = solve(v, 0.0, 0.4, model, LIMESTONE)
+    law = jaxdem.JKRModel(detachment) if detachment else model
+    ref = jaxdem.impact(LIMESTONE, v, law)
+    extra = {"detachment": detachment} if detachment else {}
+    out = solve(v, 0.0, 0.4, model, LIMESTONE, **extra)
     head_stuck = np.asarray(ref.status) == int(jaxdem.STUCK)
     assert np.all(out.converged)
     assert 0 < head_stuck.sum() < v.size  # the speeds straddle v_cs
@@ -82,15 +92,21 @@ def test_normal_incidence_is_the_head_on_impact(model):
     assert np.all(np.isnan(out.normal_restitution[head_stuck]))
     assert np.all(out.tangential_velocity == 0) and np.all(out.angular_velocity == 0)
     assert np.all(np.abs(out.energy_residual) < 1e-8)
+    if detachment == "force":  # Gear's oblique solve breaks the contact there too
+        gear = solve(v, 0.0, 0.4, model, LIMESTONE, solver="gear", **extra)
+        np.testing.assert_array_equal(gear.stuck, head_stuck)
+        np.testing.assert_allclose(gear.normal_restitution[~head_stuck], e[~head_stuck], rtol=2e-6)
 
 
-def test_undamped_jkr_rebound_of_thornton_ning():
+@pytest.mark.parametrize("detachment", ["displacement", "force"])
+def test_undamped_jkr_rebound_of_thornton_ning(detachment):
     """Ammonium fluorescein on silicon, undamped JKR at normal incidence: captured below V_s,
-    else e = (1 - V_s^2/V^2)^{1/2} (Thornton & Ning 1998, eqs. 54 and 57); the snap-off work is
-    the energy lost."""
-    vs = snap_off_speed(FLUORESCEIN)
+    else e = (1 - V_s^2/V^2)^{1/2} (Thornton & Ning 1998, eqs. 54 and 57; with the force
+    criterion the same balance with the snap-off work at the force minimum, `snap_off_speed`);
+    the snap-off work is the energy lost."""
+    vs = snap_off_speed(FLUORESCEIN, detachment)
     ratio = np.array([0.5, 0.9, 0.99, 1.01, 1.1, 1.5, 3.0, 10.0])
-    out = solve(ratio * vs, 0.0, 0.0, "jkr", FLUORESCEIN)
+    out = solve(ratio * vs, 0.0, 0.0, "jkr", FLUORESCEIN, detachment=detachment)
     assert np.all(out.converged)
     np.testing.assert_array_equal(out.stuck, ratio < 1)
     free = ratio > 1

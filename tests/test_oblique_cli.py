@@ -342,11 +342,10 @@ def test_two_sphere_refusals(capsys, no_work, argv, named):
 
 ADHESIVE = [
     # The presets are adhesive: the oblique elastic law (Hertz-Tsuji) says so, and what to give;
-    # the adhesive laws of the oblique solve are DMT without the tail and JKR with the
-    # displacement detachment (tests/test_oblique_adhesion.py runs them).
+    # the adhesive laws of the oblique solve are DMT without the tail and JKR
+    # (tests/test_oblique_adhesion.py runs them).
     (["--friction", "0.3"], "give --adhesion-force 0"),
     (["--friction", "0.3", "--model", "dmt", "--vdw-tail"], "--vdw-tail"),
-    (["--friction", "0.3", "--model", "jkr", "--detachment", "force"], "--detachment force"),
     (["--friction", "0.3", "--model", "jkr", "--surface-energy", "0"], "--surface-energy"),
     (["--friction", "0.3", "--model", "dmt", "--restitution", "0.8"], "--restitution 0.8"),
     (["--friction", "0.3", "--model", "elastic-plastic", "--adhesion-force", "0"], "plastic"),
@@ -408,3 +407,11 @@ def test_adhesive_oblique_impact(capsys):
     )
     assert code == 0 and r2["status"] == "detached" and not r2["stuck"]
     assert r2["normal_restitution"] == pytest.approx(math.sqrt(1.0 - 0.25), rel=1e-6)
+    # --detachment force: the contact breaks at the force minimum u^3 = 3/4, where the snap-off
+    # work is the JKR potential there, 3/20 - 3/40 (3/4)^(1/3) in JKR's units (0.08186 against
+    # 0.16575 at the instability): so the impact that stuck above rebounds.
+    ratio = (0.15 - 0.075 * 0.75 ** (1.0 / 3.0)) / (0.15 + 0.025 * 0.25 ** (1.0 / 3.0))
+    code, r3, _ = run(capsys, [*base, "--detachment", "force", "--angle", "30", "--friction",
+                               "0.3", "--v0", str(0.9 * vs / cos)])  # fmt: skip
+    assert code == 0 and r3["status"] == "detached" and r3["detachment"] == "force"
+    assert r3["normal_restitution"] == pytest.approx(math.sqrt(1.0 - ratio / 0.81), rel=1e-6)

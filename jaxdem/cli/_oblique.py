@@ -54,7 +54,8 @@ onto jaxdem.studies.oblique_impact as:
                          k_t = S * 8 G* a (default 1: Mindlin's no-slip stiffness), S > 0
   --model                the normal law: elastic (Hertz + Tsuji, the default here; with
                          --adhesion-force 0), dmt (K d^3/2 - 2 pi w R, without --vdw-tail) or
-                         jkr (the displacement detachment), both with --surface-energy w and
+                         jkr (--detachment displacement, the default, or force), both with
+                         --surface-energy w and
                          Thornton's adhesive cap mu|F_ne + 2 F_pulloff|; plastic laws are refused
 The JSON holds every ObliqueOutcome field (normal_restitution, tangential_restitution,
 angular_velocity, contact_point_velocity_ratio, rebound_angle, sliding, stuck, contact_time,
@@ -204,8 +205,6 @@ def oblique_law_problem(model, params) -> str:
         )
     if getattr(model, "tail", False):
         return "--vdw-tail: the oblique DMT law has no van der Waals tail"
-    if getattr(model, "detachment", "displacement") != "displacement":
-        return "--detachment force: the oblique JKR law breaks at the displacement criterion"
     return ""
 
 
@@ -332,6 +331,8 @@ def oblique_setup(args: argparse.Namespace):
         kwargs["steps_per_contact"] = args.steps_per_contact
     if model.name != "elastic":
         kwargs["surface_energy"] = float(params.surface_energy)
+    if model.name == "jkr":
+        kwargs["detachment"] = model.detachment
     mass = 4.0 / 3.0 * math.pi * kwargs["density"] * kwargs["radius"] ** 3
     settings = dict(
         model=model.name,

@@ -57,7 +57,7 @@ class ObliqueCoefficients(NamedTuple):
     r"""The dimensionless problem: lengths in $\delta^* = (5mV_n^2/4K)^{2/5}$ (the undamped
     maximum overlap), velocities in $V_n$, mass $m$; then $K = 5/4$ and
     $k_t = \kappa\tilde a$ with $\kappa = 7.5\,G^*/E^*$, $\tilde a = a/(R\delta^*)^{1/2}$
-    ($\delta^{1/2}$ for Hertz and DMT). `law`, `adhesion`, `lam`: the normal law
+    ($\delta^{1/2}$ for Hertz and DMT). `law`, `adhesion`, `lam`, `u_end`: the normal law
     (`jaxdem.integrate._oblique_normal`)."""
 
     kappa: Array  # 7.5 G*/E*
@@ -74,6 +74,7 @@ class ObliqueCoefficients(NamedTuple):
     law: Array  # the normal law: HERTZ, DMT, JKR (`_oblique_normal`)
     adhesion: Array  # DMT: f_a = 2 pi w R delta*/(m V_n^2); JKR: phi = 4 pi w R delta*/(m V_n^2)
     lam: Array  # JKR: D / delta* (1 otherwise)
+    u_end: Array  # JKR: u where the contact breaks (`jaxdem.contact._jkr.U_END` of its criterion)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -279,7 +280,8 @@ def _jump(c: ObliqueEnd, t: Array, y: Array, index: Array, p: ObliqueCoefficient
         ctx=ctx.at[3].set(armed),
         done=done,
         turn_mode=jnp.where(turn, mode, c.turn_mode),
-        # A JKR contact re-sticks in its last instants, past the force minimum (u^3 < 3/4),
+        # A JKR contact re-sticks in its last instants, past the force minimum (u^3 < 3/4, where
+        # the displacement criterion lets it go on),
         # where the cap mu|F_ne + 2 F_po| rises at a rate that diverges at the break: that
         # alone is not a re-stick of the restitution (as the final slip of a Mindlin contact).
         restuck=c.restuck | (to_stick & (turned > 0) & ~((p.law == JKR) & (y[0] ** 3 < 0.75))),

@@ -9,8 +9,10 @@ energies in $mV_n^2$), $K = \tfrac43E^*R^{1/2}$ (docs/model.md §9.2).
 - `JKR`: $F = \phi\,(\tfrac23u^6 - u^3) + \eta\,\tilde a^{1/2}\dot\delta$, $\delta = \lambda(u^4 - u)$,
   $a = Au^2$ (`jaxdem.contact.JKRModel`'s units: $u$ and its force in $4\pi wR$), with
   $\phi = 4\pi wR\,\delta^*/(mV_n^2)$, $\lambda = D/\delta^*$, $D = (2\pi w/E^*)^{2/3}R^{1/3}$; the
-  contact forms at $\delta = 0$ ($u = 1$) and breaks at the instability $u^3 = \tfrac14$
-  ($\delta = -\tfrac34S$, Thornton & Ning's criterion, `detachment="displacement"`). The Tsuji
+  contact forms at $\delta = 0$ ($u = 1$) and breaks at $u_{end}$ (`ObliqueCoefficients.u_end`):
+  the instability $u^3 = \tfrac14$ ($\delta = -\tfrac34S$, Thornton & Ning's criterion,
+  `detachment="displacement"`) or the force minimum $u^3 = \tfrac34$ ($F = -P_c$, LAMMPS',
+  `detachment="force"`). The Tsuji
   term is $\alpha_d(mk_a)^{1/2}\dot\delta$, $k_a = \tfrac43E^*a$, as `JKRModel`'s.
 
 $\tilde a = a/(R\delta^*)^{1/2}$ is the contact radius in the solver's units ($\delta^{1/2}$ for
@@ -37,8 +39,6 @@ Array = jax.Array
 HERTZ, DMT, JKR = 0, 1, 2
 #: The oblique solver's normal laws, by their code in `ObliqueCoefficients.law`.
 NORMAL_LAWS = ("hertz", "dmt", "jkr")
-#: $u$ where a JKR contact breaks: the instability $u^3 = 1/4$ (`detachment="displacement"`).
-U_END = 0.25 ** (1.0 / 3.0)
 
 
 def _pos(x: Array, p: float) -> Array:
@@ -126,7 +126,7 @@ def potential(x: Array, p) -> Array:
 
 def exit_distance(x: Array, p) -> Array:
     """How far the contact is from its break: $\\delta$, or $u - u_{end}$ for JKR."""
-    return jnp.where(p.law == JKR, x - U_END, x)
+    return jnp.where(p.law == JKR, x - p.u_end, x)
 
 
 def escape_energy(y: Array, p) -> Array:
@@ -135,5 +135,5 @@ def escape_energy(y: Array, p) -> Array:
     removes energy and $U$ rises monotonically towards the break on the way out; the head-on
     laws' criterion, `jaxdem.contact.DMTModel.escape_energy`, `JKRModel.escape_energy`, for
     $\alpha_d < \sqrt5$)."""
-    exit_u = jnp.where(p.law == JKR, p.adhesion * p.lam * jkr_potential(U_END), 0.0)
+    exit_u = jnp.where(p.law == JKR, p.adhesion * p.lam * jkr_potential(p.u_end), 0.0)
     return 0.5 * y[1] ** 2 + potential(y[0], p) - exit_u

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._params import check_value, damping_from_restitution
 from ..contact import (
+    JKRModel,
     TangentialLaw,
     effective_shear_modulus,
     normal_effective_modulus,
@@ -122,6 +123,14 @@ def _normal_law(model: Any, surface_energy: Any, restitution: Any) -> int:
     return law
 
 
+def _break_point(law: int, detachment: str) -> float:
+    """$u_{end}$ of JKR's `detachment` criterion (`jaxdem.contact.JKRModel.u_end`); the other
+    laws take only the default."""
+    if law != 2 and detachment != "displacement":
+        raise ValueError(f"detachment is JKR's (model 'jkr') alone, got {detachment!r}")
+    return JKRModel(detachment).u_end  # (refuses an unknown criterion, naming detachment)
+
+
 def _zero(x: Any) -> bool:
     return not isinstance(x, jax.core.Tracer) and bool(np.all(np.asarray(x) == 0))
 
@@ -168,6 +177,7 @@ def oblique_impact_components(
     tangential: str | TangentialLaw | None = None,
     model: str = "elastic",
     surface_energy: Any = None,
+    detachment: str = "displacement",
     stiffness_ratio: Any = 1.0,
     solver: str = "diffrax",
     steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
@@ -186,7 +196,9 @@ def oblique_impact_components(
     `Params.surface_energy`; $> 0$ for JKR, default 0 for DMT); the adhesive laws cap the
     tangential force at Thornton's $\mu|F_{ne} + 2F_{po}|$ and may capture the particle
     (`ObliqueOutcome.stuck`). `restitution` is refused for them where $w > 0$ (its inverse is
-    Hertz–Tsuji's): give `alpha_d`. docs/model.md §9.10.
+    Hertz–Tsuji's): give `alpha_d`. `detachment` (JKR only): where the contact breaks,
+    `"displacement"` (default, at $\delta = -\tfrac34S$) or `"force"` (at the pull-off force
+    $-\tfrac32\pi wR$, LAMMPS'), as `jaxdem.contact.JKRModel`'s. docs/model.md §9.10.
     `stiffness_ratio` $s > 0$: the tangential stiffness is $k_t = s\cdot8G^*a$ (default 1,
     Mindlin's no-slip stiffness; otherwise the factor by which a code's or a measurement's
     tangential stiffness differs from Mindlin's, docs/model.md §9.3).
@@ -203,6 +215,7 @@ def oblique_impact_components(
     check_oblique_solver(solver, steps_per_contact)
     law = tangential_law(tangential)
     normal_law = _normal_law(model, surface_energy, restitution)
+    u_end = _break_point(normal_law, detachment)
     w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
     nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
     _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
@@ -248,6 +261,7 @@ def oblique_impact_components(
                 normal_law,
                 adhesion,
                 lam,
+                u_end,
             )
         )
     )

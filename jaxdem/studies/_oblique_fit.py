@@ -42,7 +42,13 @@ from .._runtime.traces import persistent_jit
 from ..contact import tangential_law
 from ._curve_fit import CURVE_ATOL, CURVE_RTOL, _with_jacobian
 from ._impact import DEFAULT_STEPS_PER_CONTACT
-from ._oblique import _check_material, _normal_law, check_oblique_solver, oblique_impact
+from ._oblique import (
+    _break_point,
+    _check_material,
+    _normal_law,
+    check_oblique_solver,
+    oblique_impact,
+)
 
 Array = jax.Array
 
@@ -100,7 +106,7 @@ def _fit_mu(
 ):
     r"""Minimise $\tfrac12|r(u)|^2$, $r_i = w_i(e_t(\theta_i; x_0e^{u}) - e_{t,i})$ over the
     parameters `fit` (friction first, then the stiffness ratio) with the normal law
-    `model`, each curve by `integrator` (`oblique_impact`'s `solver`; Gear's at `steps` steps per
+    `model` (its name and JKR's detachment), each curve by `integrator` (`oblique_impact`'s `solver`; Gear's at `steps` steps per
     contact time, a traced scalar), by Levenberg–Marquardt,
     stepped as `_curve_fit._fit_curve` does (the loss of every iterate kept; the curve and the
     Jacobian at the fit from the solver's state, no further solve). Also returns the Jacobian
@@ -113,8 +119,8 @@ def _fit_mu(
         x = x0 * jnp.exp(u)
         if "stiffness_ratio" in fit:
             mat = {**mat, "stiffness_ratio": x[1]}
-        out = oblique_impact(v, a, x[0], tangential=law, model=model, solver=integrator,
-                             steps_per_contact=steps, **mat)  # fmt: skip
+        out = oblique_impact(v, a, x[0], tangential=law, model=model[0], detachment=model[1],
+                             solver=integrator, steps_per_contact=steps, **mat)  # fmt: skip
         e_t = out.tangential_restitution
         return (e_t - e) * w, (e_t, out.sliding, out.converged)
 
@@ -238,6 +244,7 @@ def fit_friction(
     tangential: Any = None,
     model: str = "elastic",
     surface_energy: Any = None,
+    detachment: str = "displacement",
     stiffness_ratio: Any = 1.0,
     fit: tuple[str, ...] = ("friction",),
     start: float | None = None,
@@ -251,7 +258,8 @@ def fit_friction(
     incidence angles `angle_deg` (degrees from the normal, in $(0, 90)$), all at the speed
     `speed` $|V|$ (m/s) with spin `omega0` (rad/s). The material and the normal damping
     (`restitution` or `alpha_d`), `tangential` law, `inertia_factor` and the normal law
-    (`model`, `surface_energy`: `"dmt"`, `"jkr"` with Thornton's adhesive cap) are
+    (`model`, `surface_energy`: `"dmt"`, `"jkr"` with Thornton's adhesive cap; JKR's
+    `detachment`) are
     `oblique_impact_components`'s; with adhesion every impact of the data must rebound (a
     captured one has no $e_t$), and the default start is the Hertz closed form below. `start`:
     the starting $\mu > 0$ (fitted in log form); None: `friction_start` of the data.
@@ -278,7 +286,7 @@ def fit_friction(
     nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
     _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
                     inertia_factor)  # fmt: skip
-    _normal_law(model, surface_energy, restitution)
+    _break_point(_normal_law(model, surface_energy, restitution), detachment)
     alpha_d = _alpha(restitution, alpha_d)
     if sigma is not None:
         sig = np.broadcast_to(np.asarray(sigma, dtype=float), e.shape)
@@ -306,7 +314,7 @@ def fit_friction(
         law,
         int(max_iter),
         fit,
-        model,
+        (model, detachment),
         solver,
         jnp.asarray(x0, dtype),
         jnp.asarray(pad(a, lanes), dtype),
