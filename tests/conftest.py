@@ -96,6 +96,13 @@ SLOW = {
     # three normal laws: test_oblique_gear; `--solver` of `jaxdem fit` refused where it does
     # not apply: test_oblique_fit
     "test_gear_fit_is_the_diffrax_fit",
+    # jax.grad through Gear's oblique solve (its transposed columns, ~40 s cold) against its
+    # jvp and the chain's grad; Gear's oblique outcomes against the chain's: test_oblique_gear;
+    # the chain's reverse mode against its forward mode and central differences: test_oblique
+    "test_gear_reverse_mode_is_the_chains",
+    # jax.hessian of an oblique batch, both solvers (~150 s cold); first-order reverse mode
+    # against forward mode: test_oblique.py::test_derivatives_against_central_differences
+    "test_hessian_of_a_batch_on_both_solvers",
     # sensitivities() in grazing cases (~35 s: its 13-tangent program of its own): finite just
     # above yield and v_cs, NaN and not smooth where stuck; jax.grad of the elastic-plastic
     # impact in every parameter, finite and against central differences: test_impact; NaN

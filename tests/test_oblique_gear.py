@@ -166,3 +166,63 @@ def test_command_line_sweep_on_gear(tmp_path, capsys):
     assert [r["sliding"] for r in rows["gear"]] == [r["sliding"] for r in rows["diffrax"]]
     assert main([*flags, "--steps-per-contact", "400", "--out", str(tmp_path / "x.csv")]) == 2
     assert "--solver gear" in capsys.readouterr().err
+
+
+def test_gear_reverse_mode_is_the_chains():
+    """`jax.grad` through Gear's oblique solve (the transpose of its Jacobian columns,
+    `jaxdem.integrate._columns.transposable`): d(sum e_t)/d mu and d(sum omega')/d theta on
+    test 4's alumina at 3.9 m/s, 5-85 deg, equal the forward tangents (`jax.jvp`) summed, to
+    rounding, and the diffrax chain's gradients within 1e-6 (Gear's error at 400 steps)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxdem.studies import oblique_impact
+
+    kw = dict(radius=2.5e-3, density=4000.0, youngs_modulus=3.8e11, poisson_ratio=0.23,
+              restitution=0.98)  # fmt: skip
+    angles = jnp.asarray(np.linspace(5.0, 85.0, LANES))
+
+    def e_t(mu, solver):
+        return oblique_impact(3.9, angles, mu, solver=solver, **kw).tangential_restitution
+
+    def spin(theta, solver):
+        return oblique_impact(3.9, theta, 0.092, solver=solver, **kw).angular_velocity
+
+    grads = {
+        s: (
+            jax.grad(lambda m, s=s: jnp.sum(e_t(m, s)))(0.092),
+            jax.grad(lambda a, s=s: jnp.sum(spin(a, s)))(angles),
+        )
+        for s in ("gear", "diffrax")
+    }
+    _, forward = jax.jvp(lambda m: e_t(m, "gear"), (0.092,), (1.0,))
+    assert float(grads["gear"][0]) == pytest.approx(float(jnp.sum(forward)), rel=1e-12)
+    assert float(grads["gear"][0]) == pytest.approx(float(grads["diffrax"][0]), rel=1e-6)
+    scale = float(jnp.max(jnp.abs(grads["diffrax"][1])))
+    np.testing.assert_allclose(grads["gear"][1], grads["diffrax"][1], rtol=0, atol=1e-6 * scale)
+
+
+def test_hessian_of_a_batch_on_both_solvers():
+    """`jax.hessian` of a batch's summed e_t in mu (20 and 60 deg, test 4's alumina): forward
+    over reverse through the batch's transposed columns, on the diffrax chain and on Gear. The
+    chain's against a central difference of its own first derivative (jax.jvp), Gear's against
+    the chain's within 1e-5 (Gear's error at 400 steps, differentiated twice)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxdem.studies import oblique_impact
+
+    kw = dict(radius=2.5e-3, density=4000.0, youngs_modulus=3.8e11, poisson_ratio=0.23,
+              restitution=0.98)  # fmt: skip
+    angles = jnp.asarray([20.0, 60.0])
+
+    def total(mu, solver):
+        return jnp.sum(oblique_impact(3.9, angles, mu, solver=solver, **kw).tangential_restitution)
+
+    hess = {s: float(jax.hessian(lambda m, s=s: total(m, s))(0.092)) for s in ("diffrax", "gear")}
+    h = 1e-4
+    slope = [
+        float(jax.jvp(lambda m: total(m, "diffrax"), (0.092 + d,), (1.0,))[1]) for d in (h, -h)
+    ]
+    assert hess["diffrax"] == pytest.approx((slope[0] - slope[1]) / (2 * h), rel=1e-4)
+    assert hess["gear"] == pytest.approx(hess["diffrax"], rel=1e-5)

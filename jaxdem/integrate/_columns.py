@@ -1,5 +1,6 @@
 r"""Reverse mode for a solve that only forward mode can differentiate: derivatives as Jacobian
-columns of the perturbed inputs (issue 30's design, for one lane of scalar inputs).
+columns of the perturbed inputs (issue 30's design, for one lane of scalar inputs, or for a batch
+of independent lanes whose inputs are all of one shape, `(lanes,)`).
 
 A solve whose phases chain in a `lax.while_loop` and whose phases have `custom_jvp` rules (the
 oblique impact, `jaxdem.integrate._oblique`) has an exact tangent, but JAX cannot transpose it
@@ -13,6 +14,11 @@ or boolean outputs — in a `jax.custom_jvp` (symbolic zeros on) whose rule
    \mathrm{floats}/\partial p_c$: `fn`'s own forward-mode tangent along each basis vector, the
    $k$ directions as one `vmap` (the loop runs once, with $k$ tangents of its state);
 3. returns $\sum_c J_{\cdot c}\,\dot p_c$, linear in the tangents.
+
+For a batch (every field of `p` of shape `(lanes,)`, every output with a leading lane axis, no
+lane depending on another's inputs), the basis vector of field $c$ is that field's tangent in
+every lane at once, so column $c$ holds each lane's own derivative, and step 3 contracts lane by
+lane.
 
 So `jax.jvp` and `jax.jacfwd` cost one loop with $k$ tangents (for one perturbed field, what
 the direct tangent costs), and JAX transposes step 3 for `jax.grad`, `jax.vjp`, `jax.jacrev`,
@@ -44,8 +50,8 @@ def _columns(fn: Callable, fields: tuple[int, ...]) -> Callable:
     def columns(p):
         def along(e):
             tangent = [jnp.zeros_like(x) for x in p]
-            for c, i in enumerate(fields):
-                tangent[i] = e[c].astype(tangent[i].dtype)
+            for c, i in enumerate(fields):  # (a batch's field: the column of every lane at once)
+                tangent[i] = jnp.broadcast_to(e[c].astype(tangent[i].dtype), jnp.shape(p[i]))
             return jax.jvp(lambda q: fn(q), (p,), (type(p)(*tangent),), has_aux=True)
 
         eye = jnp.eye(len(fields), dtype=jnp.result_type(*p))
@@ -73,8 +79,12 @@ def transposable(fn: Callable) -> Callable:
             floats, others = fn(p)
             return (floats, others), (jax.tree.map(jnp.zeros_like, floats), _float0(others))
         (floats, jac), others = transposable(_columns(fn, fields))(p)
-        t = jnp.stack([jnp.asarray(tp[i]) for i in fields])
-        tangent = jax.tree.map(lambda c: jnp.sum(c * t.astype(c.dtype), axis=-1), jac)
-        return (floats, others), (tangent, _float0(others))
+        t = jnp.stack([jnp.asarray(tp[i]) for i in fields], axis=-1)  # (lanes..., k)
+
+        def contract(c):  # c: (lanes..., output axes..., k)
+            shape = t.shape[:-1] + (1,) * (c.ndim - t.ndim) + t.shape[-1:]
+            return jnp.sum(c * t.reshape(shape).astype(c.dtype), axis=-1)
+
+        return (floats, others), (jax.tree.map(contract, jac), _float0(others))
 
     return solve

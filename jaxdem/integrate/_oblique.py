@@ -221,8 +221,15 @@ def _solve_scaled(p: ObliqueCoefficients) -> ObliqueEnd:
     return ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others, strict=True)))
 
 
+_solve_split_batch = transposable(jax.vmap(_split))
+
+
 def _solve_batch(p: ObliqueCoefficients) -> ObliqueEnd:
-    return jax.vmap(_solve_scaled)(p)
+    """A batch (1-D fields) of `_solve_chain`, one `transposable` over the batch (its columns
+    lane by lane): `jax.hessian` of a batch fails with the rule inside the `vmap` (JAX: a
+    `broadcast_in_dim` of the wrong rank in the jvp of the transposed rule)."""
+    floats, others = _solve_split_batch(p)
+    return ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others, strict=True)))
 
 
 # Kept on disk once traced (`persistent_jit`, with `jaxdem.configure()`): tracing the chain of

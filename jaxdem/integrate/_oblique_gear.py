@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from .._runtime.traces import persistent_jit
 from . import _oblique_field as field
 from ._batch import gear_solve_batch
+from ._columns import transposable
 from ._oblique_field import ObliqueCoefficients, ObliqueEnd
 from ._oblique_normal import HERTZ, JKR, potential
 from ._scheme import GearOptions
@@ -165,7 +166,36 @@ def _solve_gear(
     """A batch (1-D fields) of oblique impacts by `gear_solve_batch` at `steps` steps per
     contact time (a traced scalar: one program for every count): the ends and the Gear steps
     taken. `law`: the normal law, static (`ObliqueSystem.law`), or None (traced); `landing`:
-    the landing buffer's lanes (default 1/`LANES_PER_LANDING` of the lanes)."""
+    the landing buffer's lanes (default 1/`LANES_PER_LANDING` of the lanes).
+
+    Differentiable in both modes: JAX's forward mode runs through Gear's `while_loop` but
+    cannot be transposed, so the solve is `transposable` (`jaxdem.integrate._columns`: the
+    Jacobian columns of the perturbed coefficients, one tangent loop, contracted lane by lane),
+    which `jax.grad`, `jax.vjp` and `jax.jacrev` transpose."""
+
+    def split(q: _GearInputs):
+        end, n_steps = _solve_forward(ObliqueCoefficients(*q[:-1]), q[-1], law, landing, gather)
+        return tuple(getattr(end, f) for f in _FLOATS), (
+            *(getattr(end, f) for f in _OTHERS),
+            n_steps,
+        )
+
+    floats, others = transposable(split)(_GearInputs(*p, steps))
+    end = ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others[:-1], strict=True)))
+    return end, others[-1]
+
+
+#: `ObliqueEnd`'s float fields (differentiated) and the others (integers and flags).
+_FLOATS = ("t", "y", "ctx", "turn_mode", "d_max", "f_max", "potential")
+_OTHERS = ("done", "ok", "k", "restuck", "stuck")
+#: The inputs of the transposable solve: the coefficients and the steps per contact time.
+_GearInputs = NamedTuple(  # noqa: UP014 (the fields are ObliqueCoefficients')
+    "_GearInputs", [*((f, Array) for f in ObliqueCoefficients._fields), ("steps", Array)]
+)
+
+
+def _solve_forward(p, steps, law, landing, gather) -> tuple[ObliqueEnd, Array]:
+    """`_solve_gear`'s solve, forward-mode differentiable only (through Gear's loop)."""
     c0 = jax.vmap(field._start)(p)
     args = ObliqueArgs(p, contact_time(p) / steps / clock_rate_at_turn(p))
     options = GearOptions(max_steps=default_max_steps(steps))

@@ -207,11 +207,10 @@ def oblique_impact_components(
     events; docs/model.md §9.11; in float32 too, where it converges on every impact of a random
     box that the diffrax chain, on a few, marks unconverged).
 
-    jit- and vmap-able; with `solver="diffrax"` differentiable in every numerical input in
-    forward and reverse mode (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: docs/model.md
-    §9.4), with `"gear"` in forward mode only (`jax.jvp`, `jax.jacfwd` through Gear's
-    `while_loop`; JAX refuses `jax.grad` of it); concrete inputs are validated (`ValueError`
-    naming the parameter)."""
+    jit- and vmap-able; differentiable in every numerical input in forward and reverse mode
+    with either solver (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: the Jacobian
+    columns of the perturbed coefficients, transposed for reverse mode, docs/model.md §9.4,
+    §9.11); concrete inputs are validated (`ValueError` naming the parameter)."""
     check_oblique_solver(solver, steps_per_contact)
     law = tangential_law(tangential)
     normal_law = _normal_law(model, surface_energy, restitution)
