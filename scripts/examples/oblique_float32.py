@@ -4,7 +4,8 @@ Test 4's alumina sphere (R = 2.5 mm) on a rigid plane: 0.5–89.5°, 2 mm/s–5 
 mu 0–0.8, alpha_d 0–0.5, w 0.1–5 J/m^2 for DMT and JKR, spin on a third of the lanes; 64 impacts
 per law and seed, two seeds. Prints, per solver and law, how many float32 impacts converged,
 how many decide sliding or capture otherwise than float64, and the largest differences of e_t,
-e and R omega'/V among the rebounds that both call converged.
+e and R omega'/V among the rebounds that both call converged; with both solvers, also Gear
+against the diffrax chain in float64.
 
     python scripts/examples/oblique_float32.py                  # both solvers, ~3 min
     python scripts/examples/oblique_float32.py --solver gear --seeds 1 --lanes 16   # a quick look
@@ -50,6 +51,21 @@ def _largest(out32, out64, mask, field: str, scale=1.0) -> float:
     return float(np.max((np.abs(a - b) * scale)[mask]))
 
 
+def solvers_agree(seeds: int, lanes: int) -> None:
+    """Gear against the diffrax chain on the same box, float64: decisions and largest differences."""
+    for seed in range(seeds):
+        for law, _, vn, vt, mu, kw in draw(seed, lanes):
+            gear, chain = (oblique_impact_components(vn, vt, mu, solver=s, **kw)
+                           for s in ("gear", "diffrax"))  # fmt: skip
+            ok = np.asarray(gear.converged) & np.asarray(chain.converged)
+            other = sum(int((ok & (np.asarray(getattr(gear, f)) != np.asarray(getattr(chain, f))))
+                            .sum()) for f in ("sliding", "stuck"))  # fmt: skip
+            rebound = ok & ~np.asarray(chain.stuck)
+            d = _largest(gear, chain, rebound, "tangential_restitution") if rebound.any() else 0.0
+            print(f"float64 seed {seed} {law:8s} gear/diffrax: converged {int(ok.sum())}/{lanes}, "
+                  f"decisions otherwise {other}, max |de_t| {d:.1e}")  # fmt: skip
+
+
 def compare(solver: str, seeds: int, lanes: int) -> None:
     totals = {law: dict(converged=0, n=0, decisions=0, e_t=0.0, e=0.0, spin=0.0) for law in LAWS}
     for seed in range(seeds):
@@ -90,6 +106,8 @@ def main() -> None:
     args = parser.parse_args()
     for solver in ("gear", "diffrax") if args.solver == "both" else (args.solver,):
         compare(solver, args.seeds, args.lanes)
+    if args.solver == "both":
+        solvers_agree(args.seeds, args.lanes)
 
 
 if __name__ == "__main__":
