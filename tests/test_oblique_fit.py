@@ -159,10 +159,20 @@ def test_command_line_fits_an_adhesive_law(tmp_path, capsys):
     data = np.asarray(out.tangential_restitution)
     kw = dict(model="dmt", surface_energy=W, alpha_d=ALPHA, **AL2O3)
     fit = fit_friction(ANGLES, data, speed=SLOW, **kw)
-    h = 3e-5  # (at 10 deg the solve's own noise shows in differences below ~1e-5)
-    hi, lo = (oblique_impact(SLOW, jnp.asarray(ANGLES), fit.friction + d, **kw) for d in (h, -h))
-    fd = (np.asarray(hi.tangential_restitution) - np.asarray(lo.tangential_restitution)) / (2 * h)
-    np.testing.assert_allclose(fit.jacobian[:, 0], fd, rtol=1e-5, atol=1e-7)
+
+    # The solve's own noise (~1e-8 in e_t) amplified by a difference, ~1e-8/h, against the
+    # truncation (~h^2; e_t(mu) curves near the sliding threshold, 3.4e-4 at 30 deg for
+    # h = 2e-4): Richardson's extrapolation of h = 2e-4 and 1e-4 removes the h^2 term, and
+    # leaves at most 4e-5 (measured, at 10 deg: the noise), so 1e-4 bounds it absolutely.
+    def central(h):
+        hi, lo = (oblique_impact(SLOW, jnp.asarray(ANGLES), fit.friction + d, **kw)
+                  for d in (h, -h))  # fmt: skip
+        return (np.asarray(hi.tangential_restitution) - np.asarray(lo.tangential_restitution)) / (
+            2 * h
+        )
+
+    fd = (4 * central(1e-4) - central(2e-4)) / 3
+    np.testing.assert_allclose(fit.jacobian[:, 0], fd, rtol=0, atol=1e-4)
 
 
 def test_jkr_derivative_is_its_central_difference():
