@@ -103,6 +103,12 @@ SLOW = {
     # jax.hessian of an oblique batch, both solvers (~150 s cold); first-order reverse mode
     # against forward mode: test_oblique.py::test_derivatives_against_central_differences
     "test_hessian_of_a_batch_on_both_solvers",
+    # float32 on Gear's oblique path (its float32 program, ~19 s cold); the same guards and
+    # arming in float32 on the diffrax chain: test_float32_decides_what_float64_decides[diffrax]
+    "test_float32_decides_what_float64_decides[gear]",
+    # d e_t/d mu through JKR (its own fit program, ~19 s cold); DMT's likewise just above; the
+    # oblique derivatives against central differences (Hertz-Tsuji): test_oblique.py
+    "test_jkr_derivative_is_its_central_difference",
     # sensitivities() in grazing cases (~35 s: its 13-tangent program of its own): finite just
     # above yield and v_cs, NaN and not smooth where stuck; jax.grad of the elastic-plastic
     # impact in every parameter, finite and against central differences: test_impact; NaN

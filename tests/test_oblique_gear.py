@@ -204,9 +204,10 @@ def test_gear_reverse_mode_is_the_chains():
 
 def test_hessian_of_a_batch_on_both_solvers():
     """`jax.hessian` of a batch's summed e_t in mu (20 and 60 deg, test 4's alumina): forward
-    over reverse through the batch's transposed columns, on the diffrax chain and on Gear. The
-    chain's against a central difference of its own first derivative (jax.jvp), Gear's against
-    the chain's within 1e-5 (Gear's error at 400 steps, differentiated twice)."""
+    over reverse through the batch's transposed columns on Gear; the diffrax chain's, one
+    impact at a time (its batch Hessian fails in JAX, docs/model.md §9.11), summed. The chain's
+    against a central difference of its own first derivative (jax.jvp), Gear's against the
+    chain's within 1e-5 (Gear's error at 400 steps, differentiated twice)."""
     import jax
     import jax.numpy as jnp
 
@@ -216,13 +217,18 @@ def test_hessian_of_a_batch_on_both_solvers():
               restitution=0.98)  # fmt: skip
     angles = jnp.asarray([20.0, 60.0])
 
-    def total(mu, solver):
-        return jnp.sum(oblique_impact(3.9, angles, mu, solver=solver, **kw).tangential_restitution)
+    def total(mu, solver, theta=angles):
+        out = oblique_impact(3.9, theta, mu, solver=solver, **kw)
+        return jnp.sum(out.tangential_restitution)
 
-    hess = {s: float(jax.hessian(lambda m, s=s: total(m, s))(0.092)) for s in ("diffrax", "gear")}
+    def one(a):
+        return lambda m: total(m, "diffrax", a)
+
+    hess = {
+        "gear": float(jax.hessian(lambda m: total(m, "gear"))(0.092)),
+        "diffrax": sum(float(jax.hessian(one(a))(0.092)) for a in angles),
+    }
     h = 1e-4
-    slope = [
-        float(jax.jvp(lambda m: total(m, "diffrax"), (0.092 + d,), (1.0,))[1]) for d in (h, -h)
-    ]
+    slope = [sum(float(jax.jvp(one(a), (0.092 + d,), (1.0,))[1]) for a in angles) for d in (h, -h)]
     assert hess["diffrax"] == pytest.approx((slope[0] - slope[1]) / (2 * h), rel=1e-4)
     assert hess["gear"] == pytest.approx(hess["diffrax"], rel=1e-5)

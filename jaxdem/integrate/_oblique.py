@@ -221,15 +221,12 @@ def _solve_scaled(p: ObliqueCoefficients) -> ObliqueEnd:
     return ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others, strict=True)))
 
 
-_solve_split_batch = transposable(jax.vmap(_split))
-
-
 def _solve_batch(p: ObliqueCoefficients) -> ObliqueEnd:
-    """A batch (1-D fields) of `_solve_chain`, one `transposable` over the batch (its columns
-    lane by lane): `jax.hessian` of a batch fails with the rule inside the `vmap` (JAX: a
-    `broadcast_in_dim` of the wrong rank in the jvp of the transposed rule)."""
-    floats, others = _solve_split_batch(p)
-    return ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others, strict=True)))
+    """A batch (1-D fields) of `_solve_scaled`, its rule inside the `vmap`. (One `transposable`
+    over the whole batch, as Gear's, would make `jax.hessian` of a batch work, which fails here
+    in JAX: a `broadcast_in_dim` of the wrong rank in the jvp of the transposed rule; but it
+    compiled every derivative program 10-14 s slower: docs/model.md §9.11.)"""
+    return jax.vmap(_solve_scaled)(p)
 
 
 # Kept on disk once traced (`persistent_jit`, with `jaxdem.configure()`): tracing the chain of
