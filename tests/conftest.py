@@ -109,6 +109,21 @@ SLOW = {
     # d e_t/d mu through JKR (its own fit program, ~19 s cold); DMT's likewise just above; the
     # oblique derivatives against central differences (Hertz-Tsuji): test_oblique.py
     "test_jkr_derivative_is_its_central_difference",
+    # The suite's time (a clean clone at 665 s): programs of their own, each property also
+    # checked by the default run where named. d v_cs/d(parameters) against central
+    # differences (~43 s); JKR's v_cs and its gradient: test_adhesive_laws
+    "test_gradient_of_the_critical_sticking_velocity_matches_central_differences",
+    # calibrate's exact inverse without adhesion (~36 s); calibrate with adhesion reproduces
+    # its target: test_calibrated_damping_with_adhesion_reproduces_the_target
+    "test_calibrated_damping_is_the_exact_inverse_without_adhesion",
+    # the three-parameter curve fit (~35 s); the fit of known parameters from the command
+    # line: test_io.py::test_fit_recovers_known_parameters
+    "test_curve_fit_recovers_alpha_adhesion_and_yield_strength",
+    # XLA's default emitters give the suite's numbers (~31 s: a process of its own); no other
+    # test checks it; importing jaxdem changes nothing: the rest of test_cache
+    "test_a_process_that_configures_nothing_gives_the_suites_numbers",
+    # Gear's oblique batch in its lane bucket (~16 s); the diffrax chain's: [diffrax]
+    "test_a_batch_runs_in_its_lane_bucket[gear-_oblique_gear._solve_gear_jit]",
     # sensitivities() in grazing cases (~35 s: its 13-tangent program of its own): finite just
     # above yield and v_cs, NaN and not smooth where stuck; jax.grad of the elastic-plastic
     # impact in every parameter, finite and against central differences: test_impact; NaN
