@@ -57,6 +57,8 @@ from jax import lax
 from .._runtime.traces import persistent_jit
 from ._columns import transposable
 from ._oblique_field import (
+    END_FLOATS,
+    END_OTHERS,
     LOCATED,
     LOCATED_32,
     ObliqueCoefficients,
@@ -202,8 +204,7 @@ def _solve_chain(p: ObliqueCoefficients) -> ObliqueEnd:
     return end._replace(potential=potential(end.y[0], p))
 
 
-_FLOATS = ("t", "y", "ctx", "turn_mode", "d_max", "f_max", "potential")
-_OTHERS = ("done", "ok", "k", "restuck", "stuck")
+_FLOATS, _OTHERS = END_FLOATS, END_OTHERS
 
 
 def _split(p: ObliqueCoefficients):

@@ -229,6 +229,12 @@ class ObliqueEnd(NamedTuple):
     stuck: Array  # captured (adhesive laws): the energy fell below the escape energy
 
 
+#: `ObliqueEnd`'s float fields (differentiated) and the others (integers and flags): the split
+#: of the solves' `transposable` outputs (`jaxdem.integrate._columns`).
+END_FLOATS = ("t", "y", "ctx", "turn_mode", "d_max", "f_max", "potential")
+END_OTHERS = ("done", "ok", "k", "restuck", "stuck")
+
+
 def _initial_mode(p: ObliqueCoefficients) -> tuple[Array, Array]:
     r"""The mode at first contact, from the leading order as $\delta \to 0$: with damping the cap
     $\mu\eta_n\delta^{1/4}$ outgrows the spring, so it sticks unless the tangential damping

@@ -185,9 +185,7 @@ def _solve_gear(
     return end, others[-1]
 
 
-#: `ObliqueEnd`'s float fields (differentiated) and the others (integers and flags).
-_FLOATS = ("t", "y", "ctx", "turn_mode", "d_max", "f_max", "potential")
-_OTHERS = ("done", "ok", "k", "restuck", "stuck")
+_FLOATS, _OTHERS = field.END_FLOATS, field.END_OTHERS
 #: The inputs of the transposable solve: the coefficients and the steps per contact time.
 _GearInputs = NamedTuple(  # noqa: UP014 (the fields are ObliqueCoefficients')
     "_GearInputs", [*((f, Array) for f in ObliqueCoefficients._fields), ("steps", Array)]
