@@ -185,10 +185,19 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
     out["energy_residual"] = residual
     kappa = AMPLIFICATION_LIMIT[8 * jnp.dtype(v.dtype).itemsize]
     margin = jnp.abs(residual) * 0.5 * mass * v**2 > -escape  # (escape < 0 when stuck)
+    decided = detached | stuck
+    # (a decided outcome with a NaN is marked: a comparison with NaN is False)
     reasons = [
-        (max_overlap > model.strain_limit * params.r_eff, Invalid.STRAIN),
+        (
+            (max_overlap > model.strain_limit * params.r_eff) | (decided & jnp.isnan(max_overlap)),
+            Invalid.STRAIN,
+        ),
         (~model.in_range(law), Invalid.LAW_RANGE),
-        ((jnp.abs(residual) > ENERGY_TOLERANCE) & (detached | (stuck & margin)), Invalid.ENERGY),
+        (
+            ((jnp.abs(residual) > ENERGY_TOLERANCE) & (detached | (stuck & margin)))
+            | (decided & ~jnp.isfinite(residual)),
+            Invalid.ENERGY,
+        ),
         (detached & (model.amplification(law, v) > kappa), Invalid.CONDITIONING),
         (status == UNDECIDED, Invalid.UNDECIDED),
     ]
