@@ -306,6 +306,39 @@ def test_two_spheres_conserve_momentum(capsys):
     assert w1 != 120.0 and w2 != -80.0  # the contact torque turned both
 
 
+def test_two_spheres_in_a_sweep(capsys, tmp_path):
+    """`jaxdem sweep ... --radius-1 R1 --radius-2 R2 --angle-range 10:70:4`: each row is one
+    impact of the pair (the sweep's four lanes, rolling to sliding). Every row keeps the linear
+    momentum sphere 1 brought, sphere 2's angular momentum about the contact point, and the
+    relative normal velocity e times the approach; R* and m* are the pair's, and the table has
+    no R_eff or mass-factor column of a preset that does not apply."""
+    out = str(tmp_path / "pair.csv")
+    argv = ["sweep", *PAIR[1:], *STEEL, "--angle-range", "10:70:4", "--out", out]
+    code, summary, _ = run(capsys, argv)
+    assert code == 0
+    m1, m2 = (4.0 / 3.0 * math.pi * rho * rad**3 for rho, rad in ((4000, RADIUS), (7800, 5e-3)))
+    assert summary["sphere_radius"] == pytest.approx(RADIUS * 5e-3 / (RADIUS + 5e-3), rel=1e-12)
+    assert summary["sphere_mass"] == pytest.approx(m1 * m2 / (m1 + m2), rel=1e-12)
+    with open(out, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4 and "r_eff" not in rows[0] and "mass_factor" not in rows[0]
+    sliding = [r["sliding"] for r in rows]
+    assert sliding[0] == "false" and sliding[-1] == "true"
+    for r in rows:
+        assert r["valid"] == "true" and r["status_name"] == "detached"
+        th = math.radians(float(r["angle"]))
+        vn, vt = V0 * math.cos(th), V0 * math.sin(th)
+        v1 = np.array([float(r[f"sphere_1_{k}_velocity"]) for k in ("normal", "tangential")])
+        v2 = np.array([float(r[f"sphere_2_{k}_velocity"]) for k in ("normal", "tangential")])
+        np.testing.assert_allclose(m1 * v1 + m2 * v2, [m1 * vn, m1 * vt], rtol=1e-12)
+        w2 = float(r["sphere_2_angular_velocity"])
+        assert v2[1] - 0.4 * 5e-3 * w2 == pytest.approx(0.4 * 5e-3 * 80.0, rel=1e-9)
+        assert (v2[0] - v1[0]) / vn == pytest.approx(E, abs=1e-7)
+    # R_eff is the pair's: refused beside the radii, before any work (exit 2, the flag named).
+    assert main([*argv[:-1], str(tmp_path / "other.csv"), "--r-eff", "1e-3"]) == 2
+    assert "--r-eff is not taken with --radius-1" in capsys.readouterr().err
+
+
 def test_two_spheres_with_a_flat_are_the_wall(capsys, oblique_30):
     """`--radius-2 inf`: sphere 2 is a flat (R* = R1, m* = m1), unmoved, and sphere 1 rebounds
     as `jaxdem impact --angle 30` on the rigid plane says (the same solve)."""

@@ -59,7 +59,7 @@ def is_pair(args: argparse.Namespace) -> bool:
     return any(getattr(args, name, None) is not None for name in _FLAGS)
 
 
-def _check_pair_flags(args: argparse.Namespace) -> None:
+def check_pair_flags(args: argparse.Namespace) -> None:
     """The two spheres' own checks (before any computation)."""
     for name in ("radius_1", "radius_2"):
         if getattr(args, name) is None:
@@ -87,34 +87,57 @@ def _check_pair_flags(args: argparse.Namespace) -> None:
         raise UserError("--omega0-2 must be 0 with --radius-2 inf (a flat does not spin)")
 
 
+def solve_pair(args: argparse.Namespace, params, kwargs: dict, v0, angle, friction, omega_1):
+    """`oblique_impact_pair` for the flags: sphere 1 at `v0` (m/s) and `angle` (deg) from the line
+    of centres, spinning at `omega_1`, onto sphere 2 at rest spinning at `--omega0-2`, with
+    `friction` (scalars or arrays of one shape). Returns the outcome, R*, the two masses and the settings the pair adds
+    (after `check_pair_flags`)."""
+    import numpy as np
+
+    from ..studies import oblique_impact_pair
+
+    r1, r2 = args.radius_1, args.radius_2
+    rho1 = float(params.density)
+    rho2 = rho1 if args.density_2 is None else args.density_2
+    omega_2 = args.omega0_2 or 0.0
+    shared = {k: kwargs[k] for k in kwargs if k in _SHARED}
+    theta = np.radians(angle)
+    v1 = np.stack([v0 * np.cos(theta), v0 * np.sin(theta)], axis=-1)
+    out = oblique_impact_pair(
+        v1, np.zeros_like(v1), friction,
+        radius_1=r1, radius_2=r2, density_1=rho1, density_2=rho2,
+        youngs_modulus_1=kwargs["youngs_modulus"], youngs_modulus_2=kwargs["target_youngs_modulus"],
+        poisson_ratio_1=kwargs["poisson_ratio"], poisson_ratio_2=kwargs["target_poisson_ratio"],
+        omega_1=omega_1, omega_2=omega_2, inertia_factor_1=INERTIA_FACTOR,
+        inertia_factor_2=INERTIA_FACTOR, **shared,
+    )  # fmt: skip
+    r_star = r1 / (1.0 + r1 / r2)
+    masses = [4.0 / 3.0 * math.pi * rho * r**3 for rho, r in ((rho1, r1), (rho2, r2))]
+    settings = dict(sphere_radius=r_star, sphere_mass=_reduced_mass(masses), radius_1=r1,
+                    radius_2=_json(r2), density_1=rho1, density_2=rho2, omega0_2=omega_2)  # fmt: skip
+    return out, r_star, masses, settings
+
+
+#: Each sphere's velocities after the impact (`ObliquePairOutcome`'s `NAME_1`, `NAME_2`).
+SPHERE_FIELDS = ("normal_velocity", "tangential_velocity", "angular_velocity")
+
+
 def run_pair_impact(args: argparse.Namespace) -> int:
     """`jaxdem impact` with `--radius-1` and `--radius-2`: one solve of `oblique_impact_pair`,
     printed (JSON with `--json`); exit status 1 where it did not converge."""
     import numpy as np
 
-    from ..studies import oblique_impact_pair
     from ._common import print_json, warn_invalid
 
-    _check_pair_flags(args)
+    check_pair_flags(args)
     params, kwargs, settings = oblique_setup(args)
     angle = 0.0 if args.angle is None else args.angle
+    omega1 = kwargs["omega0"]
+    out, r_star, masses, pair_settings = solve_pair(
+        args, params, kwargs, args.v0, angle, args.friction, omega1
+    )
     r1, r2 = args.radius_1, args.radius_2
-    rho1 = float(params.density)
-    rho2 = rho1 if args.density_2 is None else args.density_2
-    omega1, omega2 = kwargs["omega0"], args.omega0_2 or 0.0
-    shared = {k: kwargs[k] for k in kwargs if k in _SHARED}
-    theta = math.radians(angle)
-    out = oblique_impact_pair(
-        (args.v0 * math.cos(theta), args.v0 * math.sin(theta)), (0.0, 0.0), args.friction,
-        radius_1=r1, radius_2=r2, density_1=rho1, density_2=rho2,
-        youngs_modulus_1=kwargs["youngs_modulus"], youngs_modulus_2=kwargs["target_youngs_modulus"],
-        poisson_ratio_1=kwargs["poisson_ratio"], poisson_ratio_2=kwargs["target_poisson_ratio"],
-        omega_1=omega1, omega_2=omega2, inertia_factor_1=INERTIA_FACTOR,
-        inertia_factor_2=INERTIA_FACTOR, **shared,
-    )  # fmt: skip
     rel = out.relative
-    r_star = r1 / (1.0 + r1 / r2)
-    masses = [4.0 / 3.0 * math.pi * rho * r**3 for rho, r in ((rho1, r1), (rho2, r2))]
     valid, reasons = validity(rel, r_star)
     invalid = [name for name, flag in reasons.items() if bool(flag)]
     spheres = {
@@ -123,7 +146,7 @@ def run_pair_impact(args: argparse.Namespace) -> int:
             "mass": _json(m),
             **{
                 name: _json(float(np.asarray(getattr(out, f"{name}_{i}"))))
-                for name in ("normal_velocity", "tangential_velocity", "angular_velocity")
+                for name in SPHERE_FIELDS
             },
         }
         for i, r, m in ((1, r1, masses[0]), (2, r2, masses[1]))
@@ -133,9 +156,10 @@ def run_pair_impact(args: argparse.Namespace) -> int:
     if invalid:
         ratio = float(np.asarray(rel.max_overlap)) / r_star
         warn_invalid(args.command, 1, 1, ratio, tuple(invalid))
+    omega2 = pair_settings["omega0_2"]
     inputs = dict(v0=args.v0, angle=angle, friction=args.friction, omega0=omega1, omega0_2=omega2)
-    settings = settings | dict(sphere_radius=r_star, sphere_mass=_reduced_mass(masses))
-    settings |= dict(density_1=rho1, density_2=rho2)
+    settings = settings | dict(sphere_radius=r_star, sphere_mass=pair_settings["sphere_mass"])
+    settings |= dict(density_1=pair_settings["density_1"], density_2=pair_settings["density_2"])
     if args.json:
         print_json({**result, **inputs, **settings, "alpha_d": kwargs["alpha_d"]})
     else:

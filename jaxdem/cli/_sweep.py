@@ -46,6 +46,13 @@ from ._oblique import (
     restitution_damping,
     validity,
 )
+from ._oblique_pair import (
+    SPHERE_FIELDS,
+    add_pair_arguments,
+    check_pair_flags,
+    is_pair,
+    solve_pair,
+)
 
 
 def _check_size(args: argparse.Namespace, axes: dict[str, Any], outputs: list[str]) -> None:
@@ -144,6 +151,7 @@ def add_sweep(sub) -> None:
     _add_range_arguments(p, ("v0", *PARAM_NAMES))
     add_model_arguments(p, oblique=True)
     add_oblique_arguments(p, sweep=True)
+    add_pair_arguments(p)
     p.add_argument(
         "--solver",
         choices=["diffrax", "gear"],
@@ -185,7 +193,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
             "--out F.zarr is written chunk by chunk while the sweep runs and takes no other "
             "--out; convert it afterwards (xarray.open_zarr(F).to_netcdf(G), ...)"
         )
-    if is_oblique(args):
+    if is_oblique(args) or is_pair(args):
         return run_oblique_sweep(args)
     if args.solver is not None:
         raise UserError("--solver is for an oblique sweep; a sweep of normal impacts runs Gear")
@@ -320,11 +328,15 @@ def run_oblique_sweep(args: argparse.Namespace) -> int:
             raise UserError(
                 f"--out: the oblique sweep writes .csv, .json or .npz so far, got {path!r}"
             )
+    if is_pair(args):
+        check_pair_flags(args)
     axes = _oblique_axes(args)
     params, kwargs, settings = oblique_setup(args)
     with contextlib.ExitStack() as locks:
         claim_outputs(args.command, [("--out", p) for p in args.out], args.overwrite, locks)
-        table, counts, worst, reasons = _oblique_table(args, axes, params, kwargs, settings)
+        table, counts, worst, reasons, settings = _oblique_table(
+            args, axes, params, kwargs, settings
+        )
         for path in args.out:
             with writing("--out", path):
                 table.write(path, overwrite=args.overwrite)
@@ -334,8 +346,9 @@ def run_oblique_sweep(args: argparse.Namespace) -> int:
 
 
 def _oblique_table(args, axes, params, kwargs, settings):
-    """The sweep's `SweepTable` (inputs, `status`, `valid`, every `ObliqueOutcome` field) and
-    its counts."""
+    """The sweep's `SweepTable` (inputs, `status`, `valid`, every `ObliqueOutcome` field; for
+    two spheres, the relative motion's, and each sphere's velocities after the impact,
+    `sphere_I_NAME`), its counts and its settings."""
     import numpy as np
 
     from .._params import PARAM_NAMES
@@ -343,12 +356,26 @@ def _oblique_table(args, axes, params, kwargs, settings):
     from ..studies import DETACHED, STUCK, UNDECIDED, oblique_impact
 
     cols = grid(**axes)
-    pair_note(args.command, params)
-    kwargs = kwargs | {"omega0": cols["omega0"]}
-    out = oblique_impact(cols["v0"], cols["angle"], cols["friction"], **kwargs)
-    out = type(out)(*(np.asarray(x) for x in out))
     n = len(cols["v0"])
-    valid, reasons = validity(out, kwargs["radius"])
+    spheres = {}
+    if is_pair(args):  # two spheres: the relative motion's outcome, each sphere's velocities
+        both, radius, _, pair_settings = solve_pair(
+            args, params, kwargs, cols["v0"], cols["angle"], cols["friction"], cols["omega0"]
+        )
+        out = both.relative
+        spheres = {
+            f"sphere_{i}_{name}": np.broadcast_to(np.asarray(getattr(both, f"{name}_{i}")), (n,))
+            for i in (1, 2)
+            for name in SPHERE_FIELDS
+        }
+        settings = settings | pair_settings
+    else:
+        pair_note(args.command, params)
+        radius = kwargs["radius"]
+        kwargs = kwargs | {"omega0": cols["omega0"]}
+        out = oblique_impact(cols["v0"], cols["angle"], cols["friction"], **kwargs)
+    out = type(out)(*(np.asarray(x) for x in out))
+    valid, reasons = validity(out, radius)
     columns = {name: np.full(n, float(getattr(params, name))) for name in PARAM_NAMES}
     columns["target_youngs_modulus"] = np.full(n, kwargs["target_youngs_modulus"])
     columns |= {name: cols[name] for name in ("v0", "angle", "friction", "omega0")}
@@ -356,7 +383,11 @@ def _oblique_table(args, axes, params, kwargs, settings):
     columns["status"] = np.where(out.converged, decided, int(UNDECIDED))
     columns["valid"] = valid
     columns |= {name: np.broadcast_to(x, (n,)) for name, x in zip(out._fields, out, strict=True)}
+    columns |= spheres
     meta = {k: v for k, v in settings.items() if k not in ("sphere_radius", "sphere_mass")}
+    if spheres:  # (R_eff and the mass factor are the pair's R* and m*, from the spheres)
+        del columns["r_eff"], columns["mass_factor"]
+        meta |= {k: settings[k] for k in ("sphere_radius", "sphere_mass")}
     counts = {
         "n_impacts": n,
         "sliding": int(np.sum(out.sliding)),
@@ -364,10 +395,10 @@ def _oblique_table(args, axes, params, kwargs, settings):
         "unconverged": int(np.sum(~out.converged)),
         "invalid": int(np.sum(~valid)),
     }
-    ratio = out.max_overlap / kwargs["radius"]
+    ratio = out.max_overlap / radius
     worst = float(np.max(np.where(valid, 0.0, np.nan_to_num(ratio)))) if counts["invalid"] else 0.0
     names = tuple(k for k, flag in reasons.items() if np.any(flag))
-    return SweepTable(columns, meta), counts, worst, names
+    return SweepTable(columns, meta), counts, worst, names, settings
 
 
 def _span(values) -> str:
