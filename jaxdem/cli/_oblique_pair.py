@@ -36,6 +36,9 @@ motion's (angular_velocity: (R1 w1 + R2 w2)/R*).
 
 _FLAGS = ("radius_1", "radius_2", "density_2", "omega0_2")
 
+#: Each sphere's velocities after the impact (`ObliquePairOutcome`'s `NAME_1`, `NAME_2`).
+SPHERE_FIELDS = ("normal_velocity", "tangential_velocity", "angular_velocity")
+
 
 def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
     """`--radius-1`, `--radius-2`, `--density-2`, `--omega0-2`."""
@@ -90,8 +93,8 @@ def check_pair_flags(args: argparse.Namespace) -> None:
 def solve_pair(args: argparse.Namespace, params, kwargs: dict, v0, angle, friction, omega_1):
     """`oblique_impact_pair` for the flags: sphere 1 at `v0` (m/s) and `angle` (deg) from the line
     of centres, spinning at `omega_1`, onto sphere 2 at rest spinning at `--omega0-2`, with
-    `friction` (scalars or arrays of one shape). Returns the outcome, R*, the two masses and the settings the pair adds
-    (after `check_pair_flags`)."""
+    `friction` (scalars or arrays of one shape), after `check_pair_flags`. Returns the outcome,
+    the two masses and the settings the pair adds (R* is `sphere_radius`, m* `sphere_mass`)."""
     import numpy as np
 
     from ..studies import oblique_impact_pair
@@ -115,11 +118,7 @@ def solve_pair(args: argparse.Namespace, params, kwargs: dict, v0, angle, fricti
     masses = [4.0 / 3.0 * math.pi * rho * r**3 for rho, r in ((rho1, r1), (rho2, r2))]
     settings = dict(sphere_radius=r_star, sphere_mass=_reduced_mass(masses), radius_1=r1,
                     radius_2=_json(r2), density_1=rho1, density_2=rho2, omega0_2=omega_2)  # fmt: skip
-    return out, r_star, masses, settings
-
-
-#: Each sphere's velocities after the impact (`ObliquePairOutcome`'s `NAME_1`, `NAME_2`).
-SPHERE_FIELDS = ("normal_velocity", "tangential_velocity", "angular_velocity")
+    return out, masses, settings
 
 
 def run_pair_impact(args: argparse.Namespace) -> int:
@@ -133,10 +132,8 @@ def run_pair_impact(args: argparse.Namespace) -> int:
     params, kwargs, settings = oblique_setup(args)
     angle = 0.0 if args.angle is None else args.angle
     omega1 = kwargs["omega0"]
-    out, r_star, masses, pair_settings = solve_pair(
-        args, params, kwargs, args.v0, angle, args.friction, omega1
-    )
-    r1, r2 = args.radius_1, args.radius_2
+    out, masses, pair = solve_pair(args, params, kwargs, args.v0, angle, args.friction, omega1)
+    r1, r2, r_star = args.radius_1, args.radius_2, pair["sphere_radius"]
     rel = out.relative
     valid, reasons = validity(rel, r_star)
     invalid = [name for name, flag in reasons.items() if bool(flag)]
@@ -156,10 +153,9 @@ def run_pair_impact(args: argparse.Namespace) -> int:
     if invalid:
         ratio = float(np.asarray(rel.max_overlap)) / r_star
         warn_invalid(args.command, 1, 1, ratio, tuple(invalid))
-    omega2 = pair_settings["omega0_2"]
-    inputs = dict(v0=args.v0, angle=angle, friction=args.friction, omega0=omega1, omega0_2=omega2)
-    settings = settings | dict(sphere_radius=r_star, sphere_mass=pair_settings["sphere_mass"])
-    settings |= dict(density_1=pair_settings["density_1"], density_2=pair_settings["density_2"])
+    inputs = dict(v0=args.v0, angle=angle, friction=args.friction, omega0=omega1,
+                  omega0_2=pair["omega0_2"])  # fmt: skip
+    settings |= {k: pair[k] for k in ("sphere_radius", "sphere_mass", "density_1", "density_2")}
     if args.json:
         print_json({**result, **inputs, **settings, "alpha_d": kwargs["alpha_d"]})
     else:

@@ -359,9 +359,10 @@ def _oblique_table(args, axes, params, kwargs, settings):
     n = len(cols["v0"])
     spheres = {}
     if is_pair(args):  # two spheres: the relative motion's outcome, each sphere's velocities
-        both, radius, _, pair_settings = solve_pair(
+        both, _, pair_settings = solve_pair(
             args, params, kwargs, cols["v0"], cols["angle"], cols["friction"], cols["omega0"]
         )
+        radius = pair_settings["sphere_radius"]
         out = both.relative
         spheres = {
             f"sphere_{i}_{name}": np.broadcast_to(np.asarray(getattr(both, f"{name}_{i}")), (n,))

@@ -57,8 +57,6 @@ from jax import lax
 from .._runtime.traces import persistent_jit
 from ._columns import transposable
 from ._oblique_field import (
-    END_FLOATS,
-    END_OTHERS,
     LOCATED,
     LOCATED_32,
     ObliqueCoefficients,
@@ -69,6 +67,8 @@ from ._oblique_field import (
     _start,
     _tie,
     in_lane_bucket,
+    join_end,
+    split_end,
 )
 from ._oblique_normal import potential
 
@@ -204,22 +204,13 @@ def _solve_chain(p: ObliqueCoefficients) -> ObliqueEnd:
     return end._replace(potential=potential(end.y[0], p))
 
 
-_FLOATS, _OTHERS = END_FLOATS, END_OTHERS
-
-
-def _split(p: ObliqueCoefficients):
-    end = _solve_chain(p)
-    return tuple(getattr(end, f) for f in _FLOATS), tuple(getattr(end, f) for f in _OTHERS)
-
-
-_solve_split = transposable(_split)
+_solve_split = transposable(lambda p: split_end(_solve_chain(p)))
 
 
 def _solve_scaled(p: ObliqueCoefficients) -> ObliqueEnd:
     """`_solve_chain` with derivatives in both modes (`jaxdem.integrate._columns`: the Jacobian
     columns of the perturbed coefficients, by forward mode, contracted with their tangents)."""
-    floats, others = _solve_split(p)
-    return ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others, strict=True)))
+    return join_end(*_solve_split(p))
 
 
 def _solve_batch(p: ObliqueCoefficients) -> ObliqueEnd:

@@ -235,6 +235,16 @@ END_FLOATS = ("t", "y", "ctx", "turn_mode", "d_max", "f_max", "potential")
 END_OTHERS = ("done", "ok", "k", "restuck", "stuck")
 
 
+def split_end(end: ObliqueEnd) -> tuple[tuple, tuple]:
+    """`end` as (its `END_FLOATS`, its `END_OTHERS`), for `transposable`."""
+    return tuple(getattr(end, f) for f in END_FLOATS), tuple(getattr(end, f) for f in END_OTHERS)
+
+
+def join_end(floats: tuple, others: tuple) -> ObliqueEnd:
+    """`split_end` undone."""
+    return ObliqueEnd(**dict(zip(END_FLOATS + END_OTHERS, floats + others, strict=True)))
+
+
 def _initial_mode(p: ObliqueCoefficients) -> tuple[Array, Array]:
     r"""The mode at first contact, from the leading order as $\delta \to 0$: with damping the cap
     $\mu\eta_n\delta^{1/4}$ outgrows the spring, so it sticks unless the tangential damping

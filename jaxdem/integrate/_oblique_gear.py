@@ -175,17 +175,13 @@ def _solve_gear(
 
     def split(q: _GearInputs):
         end, n_steps = _solve_forward(ObliqueCoefficients(*q[:-1]), q[-1], law, landing, gather)
-        return tuple(getattr(end, f) for f in _FLOATS), (
-            *(getattr(end, f) for f in _OTHERS),
-            n_steps,
-        )
+        floats, others = field.split_end(end)
+        return floats, (*others, n_steps)
 
     floats, others = transposable(split)(_GearInputs(*p, steps))
-    end = ObliqueEnd(**dict(zip(_FLOATS + _OTHERS, floats + others[:-1], strict=True)))
-    return end, others[-1]
+    return field.join_end(floats, others[:-1]), others[-1]
 
 
-_FLOATS, _OTHERS = field.END_FLOATS, field.END_OTHERS
 #: The inputs of the transposable solve: the coefficients and the steps per contact time.
 _GearInputs = NamedTuple(  # noqa: UP014 (the fields are ObliqueCoefficients')
     "_GearInputs", [*((f, Array) for f in ObliqueCoefficients._fields), ("steps", Array)]
