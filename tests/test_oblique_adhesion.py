@@ -49,6 +49,21 @@ def solve(speed, angle, mu, model, params, **kw):
     return type(out)(*(np.asarray(x)[:n] for x in out))
 
 
+def mass_of(params) -> float:
+    """The mass of `wall_of`'s sphere (kg)."""
+    return 4.0 / 3.0 * math.pi * wall_of(params)["density"] * float(params.r_eff) ** 3
+
+
+def tail_depth(params, extra: dict) -> float:
+    r"""The depth of DMT's van der Waals tail, $\int_0^{cz_0}2\pi wRz_0^2/(z_0 + g)^2dg$ (J), or 0
+    without `separation` in `extra`."""
+    if "separation" not in extra:
+        return 0.0
+    c = extra["cutoff"]
+    w, r = float(params.surface_energy), float(params.r_eff)
+    return 2.0 * math.pi * w * r * extra["separation"] * c / (1.0 + c)
+
+
 LIMESTONE = jaxdem.limestone()
 FLUORESCEIN = jaxdem.material("ammonium-fluorescein-silicon")
 
@@ -73,15 +88,20 @@ def snap_off_speed(params, detachment: str = "displacement") -> float:
 
 
 @pytest.mark.parametrize(("model", "detachment"), [("jkr", "displacement"), ("jkr", "force"),
-                                                   ("dmt", None)])  # fmt: skip
+                                                   ("dmt", None), ("dmt-tail", None)])  # fmt: skip
 def test_normal_incidence_is_the_head_on_impact(model, detachment):
     """theta = 0: capture and e as `jaxdem.impact` with the same law and material (limestone,
     alpha_d = 0.2: both captured and rebounding speeds), to Gear's tolerance; JKR with either
-    detachment criterion."""
-    v = np.array([0.004, 0.008, 0.0095, 0.0115, 0.0135, 0.02, 0.1, 1.0, 5.0])
+    detachment criterion; DMT with the van der Waals tail too, which the oblique solve crosses
+    in closed form and the head-on one integrates (its v_cs, 38 mm/s against 9.1 without the
+    tail, between 0.036 and 0.04)."""
+    v = np.array([0.004, 0.008, 0.0095, 0.0115, 0.0135, 0.02, 0.036, 0.04, 0.1, 1.0, 5.0])
     law = jaxdem.JKRModel(detachment) if detachment else model
-    ref = jaxdem.impact(LIMESTONE, v, law)
     extra = {"detachment": detachment} if detachment else {}
+    if model == "dmt-tail":
+        law, model = jaxdem.contact.DMTModel(tail=True), "dmt"
+        extra = {"separation": float(LIMESTONE.separation), "cutoff": law.cutoff}
+    ref = jaxdem.impact(LIMESTONE, v, law)
     out = solve(v, 0.0, 0.4, model, LIMESTONE, **extra)
     head_stuck = np.asarray(ref.status) == int(jaxdem.STUCK)
     assert np.all(out.converged)
@@ -91,11 +111,28 @@ def test_normal_incidence_is_the_head_on_impact(model, detachment):
     np.testing.assert_allclose(out.normal_restitution[~head_stuck], e[~head_stuck], rtol=2e-6)
     assert np.all(np.isnan(out.normal_restitution[head_stuck]))
     assert np.all(out.tangential_velocity == 0) and np.all(out.angular_velocity == 0)
-    assert np.all(np.abs(out.energy_residual) < 1e-8)
-    if detachment == "force":  # Gear's oblique solve breaks the contact there too
+    # The residual is relative to the kinetic energy in; the tail multiplies it by the energy
+    # at contact over that (v_c^2/v^2, ~90 at 4 mm/s), as the solve's error is the contact's.
+    amplified = 1.0 + 2.0 * tail_depth(LIMESTONE, extra) / (mass_of(LIMESTONE) * v**2)
+    assert np.all(np.abs(out.energy_residual) < 1e-8 * amplified)
+    if detachment == "force" or "separation" in extra:  # Gear's oblique solve does so too
         gear = solve(v, 0.0, 0.4, model, LIMESTONE, solver="gear", **extra)
         np.testing.assert_array_equal(gear.stuck, head_stuck)
         np.testing.assert_allclose(gear.normal_restitution[~head_stuck], e[~head_stuck], rtol=2e-6)
+    if "separation" in extra:
+        # At 30 deg the normal motion is the head-on one at V_n = |V| cos 30 (the tail acts on
+        # it alone); the energies count from the range's edge: E_in the kinetic energy there.
+        tilted = solve(v, 30.0, 0.4, model, LIMESTONE, **extra)
+        head = jaxdem.impact(LIMESTONE, v * math.cos(math.radians(30.0)), law)
+        stuck = np.asarray(head.status) == int(jaxdem.STUCK)
+        np.testing.assert_array_equal(tilted.stuck, stuck)
+        e30 = np.asarray(head.restitution)[~stuck]
+        np.testing.assert_allclose(tilted.normal_restitution[~stuck], e30, rtol=2e-6)
+        kinetic = 0.5 * mass_of(LIMESTONE) * v**2
+        np.testing.assert_allclose(tilted.energy_initial, kinetic, rtol=1e-12)
+        amplified = 1.0 + tail_depth(LIMESTONE, extra) / kinetic
+        assert np.all(np.abs(tilted.energy_residual) < 1e-8 * amplified)
+        assert np.all(tilted.converged)
 
 
 @pytest.mark.parametrize("detachment", ["displacement", "force"])
@@ -163,7 +200,8 @@ def test_gross_sliding_with_the_adhesive_cap():
 
 def test_capture_rolls_and_refusals():
     """A captured particle keeps u + jw (the angular momentum about the contact point); the
-    inputs that make no sense are refused naming the parameter."""
+    inputs that make no sense are refused naming the parameter (a van der Waals tail but for
+    DMT's, a range or cut-off not > 0)."""
     vs = snap_off_speed(FLUORESCEIN)
     out = solve([0.5 * vs, 0.8 * vs], [40.0, 70.0], 0.5, "jkr", FLUORESCEIN)
     assert np.all(out.stuck) and np.all(out.converged)
@@ -179,6 +217,10 @@ def test_capture_rolls_and_refusals():
         oblique_impact(1.0, 30.0, 0.3, model="jkr", **{**mat, "surface_energy": 0.0})
     with pytest.raises(ValueError, match="surface_energy"):
         oblique_impact(1.0, 30.0, 0.3, **mat)  # Hertz-Tsuji takes no w
+    for model, bad in (("jkr", {"separation": 4e-10}), ("dmt", {"separation": 0.0}),
+                       ("dmt", {"separation": 4e-10, "cutoff": -1.0})):  # fmt: skip
+        with pytest.raises(ValueError, match=next(iter(bad)) if model == "jkr" else list(bad)[-1]):
+            oblique_impact(1.0, 30.0, 0.3, model=model, **{**mat, **bad})
     mat.pop("alpha_d")
     with pytest.raises(ValueError, match="restitution"):
         oblique_impact(1.0, 30.0, 0.3, model="dmt", restitution=0.9, **mat)

@@ -353,6 +353,33 @@ def test_two_spheres_with_a_flat_are_the_wall(capsys, oblique_30):
                                                              rel=1e-12)  # fmt: skip
 
 
+#: An adhesive sphere of test 4's alumina at 2 mm/s, damped (w = 1 J/m^2: JKR's snap-off
+#: work is some 1/9 of the kinetic energy, DMT's van der Waals tail 1/100; e = 0.31 with JKR's
+#: break at the pull-off force, 0.16 at the instability, 0.40 with DMT's tail, 0.41 without).
+ADHESIVE_SPHERE = ["--v0", "0.002", "--angle", "30", "--friction", "0.3", "--alpha-d", "0.3",
+                   "--youngs-modulus", "380e9", "--poisson-ratio", "0.23", "--density", "4000",
+                   "--surface-energy", "1", "--target-youngs-modulus", "inf"]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("law", "without"),
+    [(["--model", "jkr", "--detachment", "force"], ["--model", "jkr"]),
+     (["--model", "dmt", "--vdw-tail", "--separation", "4e-10"], ["--model", "dmt"])],
+)  # fmt: skip
+def test_two_spheres_with_a_flat_keep_the_normal_laws_options(capsys, law, without):
+    """A flat as sphere 2 is the wall with the normal law's options too, JKR's break at the
+    pull-off force and DMT's van der Waals tail, each of which changes the rebound: the pair
+    solves what the wall solves."""
+    wall = ["impact", *ADHESIVE_SPHERE, "--r-eff", "2.5e-3", "--mass-factor", "1"]
+    flat = ["impact", *ADHESIVE_SPHERE, "--radius-1", "2.5e-3", "--radius-2", "inf"]
+    (c1, w, _), (c2, p, _) = run(capsys, [*wall, *law]), run(capsys, [*flat, *law])
+    c3, plain, _ = run(capsys, [*wall, *without])
+    assert c1 == c2 == c3 == 0 and w["status"] == p["status"] == plain["status"] == "detached"
+    for key in ("normal_restitution", "tangential_restitution", "angular_velocity"):
+        assert p[key] == pytest.approx(w[key], rel=1e-12), key
+    assert abs(w["normal_restitution"] - plain["normal_restitution"]) > 1e-3
+
+
 PAIR_REFUSED = [
     (["--radius-2", "5e-3"], "need --radius-1 and --radius-2"),
     (["--radius-2", "5e-3", "--r-eff", "1e-3"], "--r-eff is not taken"),
@@ -375,10 +402,9 @@ def test_two_sphere_refusals(capsys, no_work, argv, named):
 
 ADHESIVE = [
     # The presets are adhesive: the oblique elastic law (Hertz-Tsuji) says so, and what to give;
-    # the adhesive laws of the oblique solve are DMT without the tail and JKR
+    # the adhesive laws of the oblique solve are DMT, with or without the tail, and JKR
     # (tests/test_oblique_adhesion.py runs them).
     (["--friction", "0.3"], "give --adhesion-force 0"),
-    (["--friction", "0.3", "--model", "dmt", "--vdw-tail"], "--vdw-tail"),
     (["--friction", "0.3", "--model", "jkr", "--surface-energy", "0"], "--surface-energy"),
     (["--friction", "0.3", "--model", "dmt", "--restitution", "0.8"], "--restitution 0.8"),
     (["--friction", "0.3", "--model", "elastic-plastic", "--adhesion-force", "0"], "plastic"),
@@ -392,8 +418,8 @@ ADHESIVE = [
 
 @pytest.mark.parametrize(("argv", "named"), ADHESIVE)
 def test_adhesive_or_plastic_refused(capsys, no_work, argv, named):
-    """An adhesive elastic contact (F_h0 < 0), a DMT tail, JKR's force detachment or a plastic
-    law for an oblique impact, --restitution where the contact is adhesive or plastic: refused,
+    """An adhesive elastic contact (F_h0 < 0), JKR without adhesion or a plastic law for an
+    oblique impact, --restitution where the contact is adhesive or plastic: refused,
     exit 2, saying what the oblique solve takes."""
     assert main(["impact", "--v0", "1", *argv]) == 2
     err = capsys.readouterr().err

@@ -53,7 +53,8 @@ onto jaxdem.studies.oblique_impact as:
   --tangential-stiffness-ratio S
                          k_t = S * 8 G* a (default 1: Mindlin's no-slip stiffness), S > 0
   --model                the normal law: elastic (Hertz + Tsuji, the default here; with
-                         --adhesion-force 0), dmt (K d^3/2 - 2 pi w R, without --vdw-tail) or
+                         --adhesion-force 0), dmt (K d^3/2 - 2 pi w R; --vdw-tail: with the
+                         van der Waals tail across the gap, z0 = --separation) or
                          jkr (--detachment displacement, the default, or force), both with
                          --surface-energy w and
                          Thornton's adhesive cap mu|F_ne + 2 F_pulloff|; plastic laws are refused
@@ -203,8 +204,6 @@ def oblique_law_problem(model, params) -> str:
             if (adhesive)
             else ""
         )
-    if getattr(model, "tail", False):
-        return "--vdw-tail: the oblique DMT law has no van der Waals tail"
     return ""
 
 
@@ -333,6 +332,9 @@ def oblique_setup(args: argparse.Namespace):
         kwargs["surface_energy"] = float(params.surface_energy)
     if model.name == "jkr":
         kwargs["detachment"] = model.detachment
+    if getattr(model, "tail", False):
+        kwargs["separation"] = float(params.separation)
+        kwargs["cutoff"] = float(model.cutoff)
     mass = 4.0 / 3.0 * math.pi * kwargs["density"] * kwargs["radius"] ** 3
     settings = dict(
         model=model.name,

@@ -103,7 +103,7 @@ def solve_pair(args: argparse.Namespace, params, kwargs: dict, v0, angle, fricti
     rho1 = float(params.density)
     rho2 = rho1 if args.density_2 is None else args.density_2
     omega_2 = args.omega0_2 or 0.0
-    shared = {k: kwargs[k] for k in kwargs if k in _SHARED}
+    shared = {k: kwargs[k] for k in kwargs if k not in _PER_SPHERE}
     theta = np.radians(angle)
     v1 = np.stack([v0 * np.cos(theta), v0 * np.sin(theta)], axis=-1)
     out = oblique_impact_pair(
@@ -163,9 +163,11 @@ def run_pair_impact(args: argparse.Namespace) -> int:
     return 0 if bool(rel.converged) else 1
 
 
-#: The keywords of `oblique_impact` that the pair passes on as they are.
-_SHARED = ("alpha_d", "tangential", "model", "stiffness_ratio", "solver", "steps_per_contact",
-           "surface_energy")  # fmt: skip
+#: The keywords of `oblique_impact` that are each sphere's in the pair (given per sphere); the
+#: pair passes the others on as they are (the normal law and its options, damping, friction
+#: law, solver).
+_PER_SPHERE = ("radius", "density", "youngs_modulus", "poisson_ratio", "target_youngs_modulus",
+               "target_poisson_ratio", "omega0", "inertia_factor")  # fmt: skip
 
 
 def _reduced_mass(masses: list[float]) -> float:

@@ -57,8 +57,8 @@ class ObliqueCoefficients(NamedTuple):
     r"""The dimensionless problem: lengths in $\delta^* = (5mV_n^2/4K)^{2/5}$ (the undamped
     maximum overlap), velocities in $V_n$, mass $m$; then $K = 5/4$ and
     $k_t = \kappa\tilde a$ with $\kappa = 7.5\,G^*/E^*$, $\tilde a = a/(R\delta^*)^{1/2}$
-    ($\delta^{1/2}$ for Hertz and DMT). `law`, `adhesion`, `lam`, `u_end`: the normal law
-    (`jaxdem.integrate._oblique_normal`)."""
+    ($\delta^{1/2}$ for Hertz and DMT). `law`, `adhesion`, `lam`, `u_end`, `tail`: the normal
+    law (`jaxdem.integrate._oblique_normal`)."""
 
     kappa: Array  # 7.5 G*/E*
     eta: Array  # alpha_d sqrt(5/4): Tsuji coefficient
@@ -75,6 +75,7 @@ class ObliqueCoefficients(NamedTuple):
     adhesion: Array  # DMT: f_a = 2 pi w R delta*/(m V_n^2); JKR: phi = 4 pi w R delta*/(m V_n^2)
     lam: Array  # JKR: D / delta* (1 otherwise)
     u_end: Array  # JKR: u where the contact breaks (`jaxdem.contact._jkr.U_END` of its criterion)
+    tail: Array  # DMT: the van der Waals tail's depth W/(mV_n^2), V_n at contact (0: no tail)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -4,8 +4,11 @@ energies in $mV_n^2$), $K = \tfrac43E^*R^{1/2}$ (docs/model.md §9.2).
 
 - `HERTZ`: $F = \tfrac54\delta^{3/2} + \eta\,\delta^{1/4}\dot\delta$ (Hertz–Tsuji).
 - `DMT`: $F = \tfrac54\delta^{3/2} - f_a + \eta\,\delta^{1/4}\dot\delta$, $f_a = 2\pi wR\,\delta^*/
-  (mV_n^2)$ (`jaxdem.contact.DMTModel` without the tail): the contact forms at $\delta = 0$ and
-  breaks there; contact radius $a = (R\delta)^{1/2}$.
+  (mV_n^2)$ (`jaxdem.contact.DMTModel`): the contact forms at $\delta = 0$ and breaks there;
+  contact radius $a = (R\delta)^{1/2}$. The van der Waals tail (`tail=True`) acts out of
+  contact, where no tangential force does: `jaxdem.studies.oblique_impact_components` crosses
+  it in closed form ($V_n$ is then the speed at contact), and the solve sees only its depth
+  $W/(mV_n^2)$ (`ObliqueCoefficients.tail`), in the escape energy.
 - `JKR`: $F = \phi\,(\tfrac23u^6 - u^3) + \eta\,\tilde a^{1/2}\dot\delta$, $\delta = \lambda(u^4 - u)$,
   $a = Au^2$ (`jaxdem.contact.JKRModel`'s units: $u$ and its force in $4\pi wR$), with
   $\phi = 4\pi wR\,\delta^*/(mV_n^2)$, $\lambda = D/\delta^*$, $D = (2\pi w/E^*)^{2/3}R^{1/3}$; the
@@ -130,10 +133,11 @@ def exit_distance(x: Array, p) -> Array:
 
 
 def escape_energy(y: Array, p) -> Array:
-    r"""$\tfrac12\dot\delta^2 + U(\delta) - U_{exit}$ ($U_{exit}$: 0 for DMT, the JKR snap-off
-    work $\phi\lambda U_{JKR}(u_{end})$): below 0 the particle can never leave (damping only
-    removes energy and $U$ rises monotonically towards the break on the way out; the head-on
-    laws' criterion, `jaxdem.contact.DMTModel.escape_energy`, `JKRModel.escape_energy`, for
-    $\alpha_d < \sqrt5$)."""
-    exit_u = jnp.where(p.law == JKR, p.adhesion * p.lam * jkr_potential(p.u_end), 0.0)
+    r"""$\tfrac12\dot\delta^2 + U(\delta) - U_{exit}$ ($U_{exit}$: for DMT 0, or with the van der
+    Waals tail its depth $W$ (`ObliqueCoefficients.tail`), the work to climb from contact to
+    the cut-off; the JKR snap-off work $\phi\lambda U_{JKR}(u_{end})$): below 0 the particle
+    can never leave (damping only removes energy and $U$ rises monotonically towards the exit on
+    the way out; the head-on laws' criterion, `jaxdem.contact.DMTModel.escape_energy`,
+    `JKRModel.escape_energy`, for $\alpha_d < \sqrt5$)."""
+    exit_u = jnp.where(p.law == JKR, p.adhesion * p.lam * jkr_potential(p.u_end), p.tail)
     return 0.5 * y[1] ** 2 + potential(y[0], p) - exit_u

@@ -102,6 +102,8 @@ OBLIQUE_MODELS = {"elastic": 0, "hertz": 0, "dmt": 1, "jkr": 2}
 #: The `solver` names of `oblique_impact`: the diffrax chain (`jaxdem.integrate.solve_oblique`)
 #: and Gear's scheme (`jaxdem.integrate.solve_oblique_gear`).
 OBLIQUE_SOLVERS = ("diffrax", "gear")
+#: The normal laws' names by their code (for messages).
+NORMAL_MODEL_NAMES = {0: "elastic", 1: "dmt", 2: "jkr"}
 
 
 def _normal_law(model: Any, surface_energy: Any, restitution: Any) -> int:
@@ -181,6 +183,8 @@ def oblique_impact_components(
     stiffness_ratio: Any = 1.0,
     solver: str = "diffrax",
     steps_per_contact: int = DEFAULT_STEPS_PER_CONTACT,
+    separation: Any = None,
+    cutoff: Any = 10.0,
 ) -> ObliqueOutcome:
     r"""Oblique impact of a sphere on a flat target from the velocity components: normal
     approach $V_n > 0$ and tangential $V_t$ of the centre (m/s), spin `omega0` (rad/s),
@@ -198,7 +202,10 @@ def oblique_impact_components(
     (`ObliqueOutcome.stuck`). `restitution` is refused for them where $w > 0$ (its inverse is
     Hertz–Tsuji's): give `alpha_d`. `detachment` (JKR only): where the contact breaks,
     `"displacement"` (default, at $\delta = -\tfrac34S$) or `"force"` (at the pull-off force
-    $-\tfrac32\pi wR$, LAMMPS'), as `jaxdem.contact.JKRModel`'s. docs/model.md §9.10.
+    $-\tfrac32\pi wR$, LAMMPS'), as `jaxdem.contact.JKRModel`'s. `separation` $z_0$ (m, DMT
+    only): the van der Waals tail of `jaxdem.contact.DMTModel(tail=True)`, cut off at `cutoff`
+    $z_0$ (default 10), crossed in closed form (`_tail_depth`); None (default): no tail, as
+    LAMMPS' `dmt`. docs/model.md §9.10.
     `stiffness_ratio` $s > 0$: the tangential stiffness is $k_t = s\cdot8G^*a$ (default 1,
     Mindlin's no-slip stiffness; otherwise the factor by which a code's or a measurement's
     tangential stiffness differs from Mindlin's, docs/model.md §9.3).
@@ -226,9 +233,12 @@ def oblique_impact_components(
     _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
                     inertia_factor)  # fmt: skip
     alpha = _damping(restitution, alpha_d)
-    vn = jnp.asarray(normal_velocity, dtype=float)
+    vn_in = jnp.asarray(normal_velocity, dtype=float)
     r = jnp.asarray(radius, dtype=float)
     mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
+    # The van der Waals tail, crossed in closed form: V_n from here on is the speed at contact.
+    depth = _tail_depth(normal_law, separation, cutoff, w, r)
+    vn = vn_in if depth is None else jnp.sqrt(vn_in**2 + 2.0 * depth / mass)
     e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
     g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
     k = (4.0 / 3.0) * e_star * jnp.sqrt(r)
@@ -262,11 +272,32 @@ def oblique_impact_components(
                 adhesion,
                 lam,
                 u_end,
+                jnp.zeros_like(d_star) if depth is None else depth / energy,
             )
         )
     )
     end = solve_oblique(p) if solver == "diffrax" else solve_oblique_gear(p, steps_per_contact)
-    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star)
+    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
+
+
+def _tail_depth(law: int, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
+    r"""The depth of DMT's van der Waals tail, $W = \int_0^{cz_0} 2\pi wR\,z_0^2/(z_0 + g)^2\,dg
+    = 2\pi wRz_0\,c/(1 + c)$ (J; `jaxdem.contact.DMTModel`'s tail potential at contact), or
+    None without a tail (`separation` None). No tangential force acts out of contact, so the
+    tail changes the normal speed alone: the contact is reached at $V_c = (V_n^2 + 2W/m)^{1/2}$,
+    the particle leaves the range at $(V_c'^2 - 2W/m)^{1/2}$, and it is captured where its
+    energy in contact cannot climb the tail (the escape energy counts $W$)."""
+    if separation is None:
+        return None
+    if law != 1:
+        raise ValueError(
+            "separation: the van der Waals tail is the DMT law's (model 'dmt'); "
+            f"model {NORMAL_MODEL_NAMES[law]!r} has none"
+        )
+    _check("separation", separation, lambda z: z > 0, "> 0 m (z0, the tail's range)")
+    _check("cutoff", cutoff, lambda c: c > 0, "> 0 (in units of the separation z0)")
+    c = jnp.asarray(cutoff, dtype=float)
+    return 2.0 * math.pi * w * r * jnp.asarray(separation, dtype=float) * c / (1.0 + c)
 
 
 def check_oblique_solver(solver: str, steps_per_contact: Any = DEFAULT_STEPS_PER_CONTACT) -> None:
@@ -288,26 +319,33 @@ def _ratio(x: Any, scale: Array, times: Any = 1.0) -> Array:
     return jnp.asarray(x) * times / scale
 
 
-def _outcome(end: ObliqueEnd, p: ObliqueCoefficients, vn, vt, omega0, r, mass, d_star):
+def _outcome(end: ObliqueEnd, p: ObliqueCoefficients, vn, vt, omega0, r, mass, d_star, vn_in):
+    """The `ObliqueOutcome` of a solve: `vn` the normal speed at contact, `vn_in` the one given
+    (they differ by the van der Waals tail, whose depth `p.tail` the energies count from the
+    range's edge, where U = 0)."""
     y = end.y
+    stuck = end.stuck
+    tail = p.tail > 0
     # The changes, added to the inputs (a contact that never slips returns them exactly).
     u0, w0 = jnp.asarray(vt, y.dtype), r * jnp.asarray(omega0, y.dtype)
-    v_n = -y[..., 1] * vn
+    # Out of the tail (a captured particle: at the capture, in contact).
+    left = y[..., 1] ** 2 - 2.0 * p.tail
+    climbed = jnp.where(left > 0, jnp.sqrt(jnp.where(left > 0, left, 1.0)), 0.0)
+    v_n = jnp.where(tail & ~stuck, climbed, -y[..., 1]) * vn
     u, w = u0 + (y[..., 2] - p.u0) * vn, w0 + (y[..., 3] - p.w0) * vn
     vc0, vc = u0 - w0, u - w
     nan = jnp.full_like(u, jnp.nan)
     e_in = 0.5 * (1.0 + p.u0**2 + p.j * p.w0**2)
     e_out = 0.5 * (y[..., 1] ** 2 + y[..., 2] ** 2 + p.j * y[..., 3] ** 2)
     unit = mass * vn**2
-    residual = (e_in - e_out - end.potential - y[..., 5] - y[..., 6] - y[..., 7]) / e_in
+    residual = (e_in - e_out - end.potential - y[..., 5] - y[..., 6] - y[..., 7]) / (e_in - p.tail)
     sliding = (end.turn_mode == SLIP) & ~end.restuck
-    stuck = end.stuck
 
     def rebound(x):  # no rebound of a captured particle
         return jnp.where(stuck, nan, x)
 
     return ObliqueOutcome(
-        normal_restitution=rebound(-y[..., 1]),
+        normal_restitution=rebound(jnp.where(tail, v_n / vn_in, -y[..., 1])),
         tangential_restitution=rebound(jnp.where(u0 != 0, u / jnp.where(u0 != 0, u0, 1.0), nan)),
         angular_velocity=jnp.asarray(omega0, y.dtype) + (y[..., 3] - p.w0) * vn / r,
         contact_point_velocity_ratio=rebound(
@@ -322,12 +360,12 @@ def _outcome(end: ObliqueEnd, p: ObliqueCoefficients, vn, vt, omega0, r, mass, d
         contact_time=y[..., 8] * d_star / vn,
         max_overlap=end.d_max * d_star,
         max_elastic_force=end.f_max * unit / d_star,
-        energy_initial=e_in * unit,
-        energy_final=e_out * unit,
+        energy_initial=(e_in - p.tail) * unit,
+        energy_final=(e_out - jnp.where(stuck, 0.0, p.tail)) * unit,
         energy_damping=y[..., 5] * unit,
         energy_friction=(y[..., 6] + y[..., 7]) * unit,
         energy_slip=y[..., 6] * unit,
-        energy_adhesion=end.potential * unit,
+        energy_adhesion=(end.potential - jnp.where(stuck, p.tail, 0.0)) * unit,
         energy_residual=residual,
         converged=end.done & end.ok,
         n_phases=end.k,

@@ -246,6 +246,8 @@ def fit_friction(
     surface_energy: Any = None,
     detachment: str = "displacement",
     stiffness_ratio: Any = 1.0,
+    separation: Any = None,
+    cutoff: Any = 10.0,
     fit: tuple[str, ...] = ("friction",),
     start: float | None = None,
     sigma: Any = None,
@@ -259,7 +261,7 @@ def fit_friction(
     `speed` $|V|$ (m/s) with spin `omega0` (rad/s). The material and the normal damping
     (`restitution` or `alpha_d`), `tangential` law, `inertia_factor` and the normal law
     (`model`, `surface_energy`: `"dmt"`, `"jkr"` with Thornton's adhesive cap; JKR's
-    `detachment`) are
+    `detachment`; DMT's van der Waals tail, `separation` and `cutoff`) are
     `oblique_impact_components`'s; with adhesion every impact of the data must rebound (a
     captured one has no $e_t$), and the default start is the Hertz closed form below. `start`:
     the starting $\mu > 0$ (fitted in log form); None: `friction_start` of the data.
@@ -307,6 +309,9 @@ def fit_friction(
                          alpha_d=alpha_d, omega0=omega0, inertia_factor=inertia_factor)  # fmt: skip
     if "stiffness_ratio" not in fit:
         material["stiffness_ratio"] = jnp.asarray(stiffness_ratio, dtype)
+    if separation is not None:  # (checked by the solve, at trace time)
+        material["separation"] = jnp.asarray(separation, dtype)
+        material["cutoff"] = jnp.asarray(cutoff, dtype)
     # Padded to the lane bucket with copies of the last point of weight 0, so that curves of
     # similar lengths share one compiled fit.
     n, lanes = a.size, lane_bucket(a.size)
