@@ -403,3 +403,32 @@ def test_a_unit_without_a_number_is_refused(capsys, no_work):
     with pytest.raises(ValueError, match="not a finite number"):
         to_si("1e400", "m/s")
     assert np.isfinite(to_si("-2 um", "m"))
+
+
+#: Flags that would change nothing on the path they are given to, or that another flag
+#: overrides: refused before any work, naming the flag, where they were silently ignored.
+IGNORED = [
+    # --restitution sets alpha_d from the Hertz-Tsuji inverse, checked on one adhesion
+    (["sweep", "--model", "elastic", "--adhesion-force", "0", "--v0", "0.5",
+      "--restitution", "0.5", "--alpha-d-range", "0.1,0.2"], "--alpha-d-range"),
+    (["sweep", "--model", "elastic", "--v0", "0.5", "--restitution", "0.5",
+      "--adhesion-force-range=-2e-9,0"], "--adhesion-force-range"),
+    # the diffrax reference is adaptive: no Gear steps
+    (["impact", "--v0", "0.5", "--solver", "diffrax", "--steps-per-contact", "50"],
+     "--steps-per-contact"),
+    # Tomas' options do nothing without yield
+    (["impact", "--v0", "0.5", "--model", "elastic", "--yield-law", "printed"], "--yield-law"),
+    (["impact", "--v0", "0.5", "--model", "elastic", "--damping-overlap", "total"],
+     "--damping-overlap"),
+    # F_h0 scaled with the radius, for a law that does not read F_h0
+    (["sweep", "--model", "jkr", "--v0", "0.5", "--r-eff-range", "1e-7,1e-6",
+      "--adhesion-scaling", "proportional"], "--adhesion-scaling"),
+    (["vcs", "--model", "dmt", "--r-eff-range", "1e-7,1e-6", "--adhesion-scaling",
+      "proportional"], "--adhesion-scaling"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("argv", "named"), IGNORED)
+def test_flags_that_would_be_ignored_are_refused(tmp_path, capsys, no_work, argv, named):
+    out = ["--out", str(tmp_path / "t.csv")] if argv[0] in ("sweep", "vcs") else []
+    _refused(capsys, [*argv, *out], named)

@@ -251,6 +251,10 @@ REFUSED = [
     (["--friction", "0.3", "--steps-per-contact", "100"], "--steps-per-contact"),
     (["--friction", "0.3", "--tangential-stiffness-ratio", "0"], "--tangential-stiffness-ratio"),
     (["--angle", "30", "--tangential-stiffness-ratio", "2"], "needs --friction"),
+    # Options that the oblique solve does not read (Tomas' law's; a rigid target's nu).
+    (["--friction", "0.3", "--yield-law", "printed"], "--yield-law"),
+    (["--friction", "0.3", "--damping-overlap", "total"], "--damping-overlap"),
+    (["--friction", "0.3", "--target-poisson-ratio", "0.1"], "--target-poisson-ratio"),
 ]
 
 
@@ -436,6 +440,7 @@ def test_sweep_refusals(capsys, no_work, tmp_path):
         (["--angle-range", "0:80:3", "--r-eff-range", "1e-3:2e-3:2"], "--r-eff-range"),
         (["--angle", "10", "--angle-range", "0:80:3"], "not both"),
         (["--angle-range", "0:80:3", "--chunk-size", "4"], "--chunk-size"),
+        (["--angle-range", "0:80:3", "--adhesion-scaling", "fixed"], "--adhesion-scaling"),
     ]:
         assert main([*base, *argv]) == 2, argv
         err = capsys.readouterr().err

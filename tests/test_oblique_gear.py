@@ -155,7 +155,9 @@ def test_command_line_sweep_on_gear(tmp_path, capsys):
         path = str(tmp_path / f"{solver}.csv")
         extra = ["--solver", "gear", "--steps-per-contact", "400"] if solver == "gear" else []
         assert main([*flags, *extra, "--out", path, "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["solver"] == solver
+        summary = json.loads(capsys.readouterr().out)
+        assert summary["solver"] == solver
+        assert summary["steps_per_contact"] == (400 if solver == "gear" else None)
         with open(path, encoding="utf-8") as f:
             rows[solver] = list(csv.DictReader(f))
     assert len(rows["gear"]) == LANES

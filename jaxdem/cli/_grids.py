@@ -34,8 +34,9 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--adhesion-scaling",
         choices=["fixed", "proportional"],
-        default="fixed",
-        help="F_h0 the same for every radius (fixed, the paper's) or F_h0 * R_eff / 0.3 um",
+        default=None,
+        help="F_h0 the same for every radius (fixed, the paper's, the default) or "
+        "F_h0 * R_eff / 0.3 um",
     )
     parser.add_argument(
         "--chunk-size", type=int, default=None, metavar="N", help="impacts per compiled call"
@@ -46,18 +47,48 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     add_overwrite_argument(parser)
 
 
+#: The parameters that `--restitution` needs one value of: alpha_d is what it sets, and its
+#: inverse is the non-adhesive Hertz-Tsuji law's, checked on one adhesion.
+_ONE_WITH_RESTITUTION = {
+    "alpha_d": "--restitution sets alpha_d",
+    "adhesion_force": "--restitution's inverse is the non-adhesive Hertz-Tsuji law's, checked "
+    "on one --adhesion-force",
+    "surface_energy": "--restitution's inverse is the non-adhesive Hertz-Tsuji law's, checked "
+    "on one --surface-energy",
+}
+
+
 def _axes(args: argparse.Namespace, names: tuple[str, ...]) -> dict[str, Any]:
-    """The grid axes: a range flag wins over the scalar flag (giving both is an error)."""
+    """The grid axes: a range flag wins over the scalar flag (giving both is an error, and so
+    is a range of a parameter that `--restitution` needs one value of)."""
     axes = {}
     for name in names:
         values = getattr(args, f"{name}_range")
         if values is None:
             continue
+        flag = name.replace("_", "-")
         if getattr(args, name, None) is not None:
-            flag = name.replace("_", "-")
             raise UserError(f"give --{flag} or --{flag}-range, not both")
+        if getattr(args, "restitution", None) is not None and name in _ONE_WITH_RESTITUTION:
+            raise UserError(
+                f"give --restitution or --{flag}-range, not both ({_ONE_WITH_RESTITUTION[name]})"
+            )
         axes[name] = values
     return axes
+
+
+def adhesion_scaling(args: argparse.Namespace, model, params) -> str:
+    """`--adhesion-scaling` (default "fixed"); "proportional" refused for a law that does not
+    read F_h0 (`jaxdem.studies.law_parameters`), where it would change nothing."""
+    from ..studies import law_parameters
+
+    scaling = args.adhesion_scaling or "fixed"
+    if scaling == "proportional" and "adhesion_force" not in law_parameters(model, params):
+        raise UserError(
+            f"--adhesion-scaling proportional scales F_h0 (adhesion_force), which the "
+            f"{model.name} law does not use; it reads {', '.join(law_parameters(model, params))}"
+        )
+    return scaling
 
 
 def checkpoint_folder(out: str) -> str:

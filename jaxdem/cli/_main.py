@@ -35,11 +35,11 @@ from ._oblique import (
     MAPPING,
     add_oblique_arguments,
     is_oblique,
-    restitution_damping,
     run_oblique_impact,
 )
 from ._oblique_pair import PAIR_MAPPING, add_pair_arguments, is_pair, run_pair_impact
 from ._reproduce import add_reproduce
+from ._restitution import restitution_damping
 from ._sweep import add_sweep
 from ._vcs import add_vcs
 
@@ -103,8 +103,15 @@ def _run_impact(args: argparse.Namespace) -> int:
     options = model_options(args, model=model)
     check_plot(args.plot, args.overwrite)
     args.solver = args.solver or "gear"
+    if args.solver == "diffrax" and args.steps_per_contact is not None:
+        raise UserError(
+            "--steps-per-contact is Gear's: the diffrax reference is adaptive (rtol 1e-10), "
+            "with no steps to set (give --solver gear, or leave the flag out)"
+        )
     options["solver"] = args.solver
     steps = options["steps_per_contact"]
+    if args.solver == "diffrax":
+        options["steps_per_contact"] = None  # (reported as null: no Gear steps were taken)
     trajectory = args.plot is not None
     out = impact(
         params, args.v0, model, steps_per_contact=steps, trajectory=trajectory, solver=args.solver

@@ -25,6 +25,7 @@ from ._common import (
     quantity,
     range_spec,
 )
+from ._restitution import adhesion_problem, check_restitution, restitution_damping
 
 #: How the flags become `oblique_impact`'s arguments (the epilog of `jaxdem impact --help`).
 MAPPING = """\
@@ -65,16 +66,6 @@ adhesion, the restitutions null; undecided) and valid/invalid; an unconverged so
 valid = false (reason unconverged) and exits with status 1.
 """
 
-#: The normal laws whose non-adhesive limit is Hertz + Tsuji, and the parameter that makes
-#: each adhesive (its flag, and a test that it is: `F_h0 < 0`, `w > 0`).
-HERTZ_TSUJI_LAWS = {"elastic": "adhesion_force", "dmt": "surface_energy"}
-_ADHESION = {
-    "elastic": "adhesion_force",
-    "elastic-plastic": "adhesion_force",
-    "jkr": "surface_energy",
-    "dmt": "surface_energy",
-    "thornton-ning": "surface_energy",
-}
 #: The largest oblique sweep: one vmapped solve holds all of it.
 MAX_OBLIQUE_IMPACTS = 65536
 INERTIA_FACTOR = 0.4
@@ -177,18 +168,6 @@ def is_oblique(args: argparse.Namespace) -> bool:
 # Checks (before any computation) and the mapping onto oblique_impact.
 
 
-def _adhesion(model_name: str, params) -> str:
-    """Why `params` make the `model_name` contact adhesive (`F_h0 < 0`, `w > 0`), else ''."""
-    names = [_ADHESION[model_name]] if model_name in _ADHESION else list(set(_ADHESION.values()))
-    for name in names:
-        value = float(getattr(params, name))
-        if (name == "adhesion_force" and value < 0) or (name == "surface_energy" and value > 0):
-            sign = "< 0" if name == "adhesion_force" else "> 0"
-            flag = "--" + name.replace("_", "-")
-            return f"{name} = {value:g} {sign}: give {flag} 0"
-    return ""
-
-
 #: The normal laws of the oblique solve, by the head-on model name, and the law they report.
 OBLIQUE_LAWS = {"elastic": "hertz-tsuji", "dmt": "dmt-tsuji", "jkr": "jkr-tsuji"}
 
@@ -198,51 +177,13 @@ def oblique_law_problem(model, params) -> str:
     if model.name not in OBLIQUE_LAWS:
         return f"--model {model.name} is plastic: use --model elastic, dmt or jkr"
     if model.name == "elastic":
-        adhesive = _adhesion("elastic", params)
+        adhesive = adhesion_problem("elastic", params)
         return (
             f"the elastic law is adhesive here ({adhesive}): use --model dmt or jkr"
             if (adhesive)
             else ""
         )
     return ""
-
-
-def hertz_tsuji_problem(model, params) -> str:
-    """Why the normal law of `model` with `params` is not the non-adhesive Hertz–Tsuji law, or
-    ''."""
-    if model.name not in HERTZ_TSUJI_LAWS:
-        what = {"jkr": "always adhesive", "elastic-plastic": "plastic", "thornton-ning": "plastic"}
-        kind = what.get(model.name, "not the Hertz-Tsuji law")
-        return f"--model {model.name} is {kind}: use --model elastic or dmt"
-    adhesive = _adhesion(model.name, params)
-    return f"the contact is adhesive ({adhesive})" if adhesive else ""
-
-
-def restitution_damping(args: argparse.Namespace, model, params):
-    """`params` with `alpha_d` from `--restitution` (the exact inverse for Hertz–Tsuji,
-    `damping_from_restitution`), refused where the law is adhesive or plastic; `params` as
-    they are without the flag."""
-    if args.restitution is None:
-        return params
-    _check_restitution(args)
-    problem = hertz_tsuji_problem(model, params)
-    if problem:
-        raise UserError(
-            f"--restitution {args.restitution:g}: the exact inverse holds for the non-adhesive "
-            f"Hertz-Tsuji law only, and {problem} (or fit alpha_d with `jaxdem calibrate "
-            "--target-restitution E`)"
-        )
-    from .._params import damping_from_restitution
-
-    return params._replace(alpha_d=float(damping_from_restitution(args.restitution)))
-
-
-def _check_restitution(args: argparse.Namespace) -> None:
-    e = args.restitution
-    if not (math.isfinite(e) and 0 < e <= 1):
-        raise UserError(f"--restitution must be in (0, 1], got {e:g}")
-    if args.alpha_d is not None:
-        raise UserError("give --restitution or --alpha-d, not both")
 
 
 def _check_flags(args: argparse.Namespace) -> None:
@@ -260,18 +201,31 @@ def _check_flags(args: argparse.Namespace) -> None:
     if s is not None and not (math.isfinite(s) and s > 0):
         raise UserError(f"--tangential-stiffness-ratio must be a finite number > 0, got {s:g}")
     if args.restitution is not None:
-        _check_restitution(args)
+        check_restitution(args)
     gear = getattr(args, "solver", None) == "gear"
+    rigid = math.isinf(args.target_youngs_modulus or 0.0)
     not_taken = {
         "--steps-per-contact": args.steps_per_contact is not None and not gear,
         "--plot": getattr(args, "plot", None) is not None,
         "--chunk-size": getattr(args, "chunk_size", None) is not None,
+        "--yield-law": getattr(args, "yield_law", None) is not None,
+        "--damping-overlap": getattr(args, "damping_overlap", None) is not None,
+        "--adhesion-scaling": getattr(args, "adhesion_scaling", None) is not None,
+        "--target-poisson-ratio": rigid and args.target_poisson_ratio is not None,
     }
     why = {
         "--steps-per-contact": "its default solve is diffrax's adaptive one (rtol 1e-10), no "
         "Gear steps (give --solver gear for Gear's)",
         "--plot": "it has no plot so far",
         "--chunk-size": "the oblique sweep is one vmapped solve",
+        "--yield-law": "it is an option of Tomas' plastic law; the oblique normal laws are "
+        "Hertz-Tsuji, DMT and JKR",
+        "--damping-overlap": "it is an option of Tomas' plastic law; the oblique normal laws "
+        "are Hertz-Tsuji, DMT and JKR",
+        "--adhesion-scaling": "it scales F_h0 over an --r-eff-range, and the oblique sweep "
+        "takes no parameter ranges",
+        "--target-poisson-ratio": "a rigid target (--target-youngs-modulus inf) has no "
+        "Poisson ratio that enters",
     }
     for flag, given in not_taken.items():
         if given:
@@ -292,6 +246,7 @@ def oblique_setup(args: argparse.Namespace):
     """Check the flags of an oblique impact (before any computation) and map them: the
     `Params`, the normal `ContactModel`, the keywords of `oblique_impact` and the settings to
     report."""
+    from ..studies import DEFAULT_STEPS_PER_CONTACT
     from ._common import contact_model
 
     _check_flags(args)
@@ -336,13 +291,18 @@ def oblique_setup(args: argparse.Namespace):
         kwargs["separation"] = float(params.separation)
         kwargs["cutoff"] = float(model.cutoff)
     mass = 4.0 / 3.0 * math.pi * kwargs["density"] * kwargs["radius"] ** 3
+    # The options the oblique solve reads (the head-on elastic law's Tomas options it does not).
+    options = {k: v for k, v in model.options().items() if k in ("detachment", "tail", "cutoff")}
     settings = dict(
         model=model.name,
-        **model.options(),
+        **options,
         normal_law=OBLIQUE_LAWS[model.name],
         tangential_model=tangential,
         tangential_stiffness_ratio=kwargs["stiffness_ratio"],
         solver=kwargs["solver"],
+        steps_per_contact=kwargs.get("steps_per_contact", DEFAULT_STEPS_PER_CONTACT)
+        if kwargs["solver"] == "gear"
+        else None,
         restitution_set=args.restitution,
         inertia_factor=INERTIA_FACTOR,
         sphere_radius=kwargs["radius"],
@@ -367,8 +327,8 @@ def pair_note(command: str, params) -> None:
 def reported_params(params, rigid: bool) -> dict[str, Any]:
     """`params_dict`, with the rigid target's modulus as null (JSON has no inf)."""
     values = params_dict(params)
-    if rigid:
-        values["target_youngs_modulus"] = None
+    if rigid:  # (its Poisson ratio does not enter either)
+        values["target_youngs_modulus"] = values["target_poisson_ratio"] = None
     return values
 
 

@@ -34,6 +34,7 @@ from ._grids import (
     _check_chunk,
     _extension_is,
     _remove_checkpoint,
+    adhesion_scaling,
     checkpoint_folder,
 )
 from ._oblique import (
@@ -43,7 +44,6 @@ from ._oblique import (
     is_oblique,
     oblique_setup,
     pair_note,
-    restitution_damping,
     validity,
 )
 from ._oblique_pair import (
@@ -53,6 +53,7 @@ from ._oblique_pair import (
     is_pair,
     solve_pair,
 )
+from ._restitution import restitution_damping
 
 
 def _check_size(args: argparse.Namespace, axes: dict[str, Any], outputs: list[str]) -> None:
@@ -224,6 +225,7 @@ def _sweep_and_write(args: argparse.Namespace, axes: dict[str, Any], stream: lis
     model = contact_model(args)  # built once: the sweep takes it as it is
     base = restitution_damping(args, model, base)  # alpha_d from --restitution, if given
     options = model_options(args, model=model)
+    args.adhesion_scaling = adhesion_scaling(args, model, base)
     common = dict(
         adhesion_scaling=args.adhesion_scaling,
         chunk_size=args.chunk_size or 4096,

@@ -31,6 +31,7 @@ from ._grids import (
     _check_chunk,
     _extension_is,
     _remove_checkpoint,
+    adhesion_scaling,
     checkpoint_folder,
 )
 
@@ -129,6 +130,7 @@ def _vcs_and_write(args: argparse.Namespace, axes: dict[str, Any]) -> int:
     params = base._replace(**cols)
     model = contact_model(args)  # built once: the search takes it as it is
     options = model_options(args, VCS_STEPS_PER_CONTACT, model=model)
+    args.adhesion_scaling = adhesion_scaling(args, model, params)
     res = critical_sticking_velocity(
         params,
         model,

@@ -336,9 +336,11 @@ class TomasModel(ContactModel):
         return memory.yielded
 
 
-def elastic(yield_law: str = "continuous", damping_overlap: str = "elastic") -> TomasModel:
-    """The paper's elastic model: Hertz, Tsuji damping and jump-in adhesion, no yield."""
-    return TomasModel(False, yield_law, damping_overlap)
+def elastic() -> TomasModel:
+    """The paper's elastic model: Hertz, Tsuji damping and jump-in adhesion, no yield. (It
+    takes neither of Tomas' options: without yield there is no yield law, and the elastic
+    overlap is the overlap.)"""
+    return TomasModel(False)
 
 
 def elastic_plastic(yield_law: str = "continuous", damping_overlap: str = "elastic") -> TomasModel:
