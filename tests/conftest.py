@@ -100,7 +100,7 @@ SLOW = {
     # jvp and the chain's grad; Gear's oblique outcomes against the chain's: test_oblique_gear;
     # the chain's reverse mode against its forward mode and central differences: test_oblique
     "test_gear_reverse_mode_is_the_chains",
-    # jax.hessian of an oblique batch, both solvers (~150 s cold); first-order reverse mode
+    # jax.hessian of an oblique batch, both solvers (~175 s cold); first-order reverse mode
     # against forward mode: test_oblique.py::test_derivatives_against_central_differences
     "test_hessian_of_a_batch_on_both_solvers",
     # float32 on Gear's oblique path (its float32 program, ~19 s cold); the same guards and

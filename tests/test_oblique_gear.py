@@ -206,10 +206,11 @@ def test_gear_reverse_mode_is_the_chains():
 
 def test_hessian_of_a_batch_on_both_solvers():
     """`jax.hessian` of a batch's summed e_t in mu (20 and 60 deg, test 4's alumina): forward
-    over reverse through the batch's transposed columns on Gear; the diffrax chain's, one
-    impact at a time (its batch Hessian fails in JAX, docs/model.md §9.11), summed. The chain's
-    against a central difference of its own first derivative (jax.jvp), Gear's against the
-    chain's within 1e-5 (Gear's error at 400 steps, differentiated twice)."""
+    over reverse through the batch's transposed columns on Gear, and through the diffrax
+    chain's batch (whose rule sits inside the vmap over lanes), which is the sum of its
+    impacts' Hessians, one at a time. The chain's against a central difference of its own
+    first derivative (jax.jvp), Gear's against the chain's within 1e-5 (Gear's error at 400
+    steps, differentiated twice)."""
     import jax
     import jax.numpy as jnp
 
@@ -230,6 +231,8 @@ def test_hessian_of_a_batch_on_both_solvers():
         "gear": float(jax.hessian(lambda m: total(m, "gear"))(0.092)),
         "diffrax": sum(float(jax.hessian(one(a))(0.092)) for a in angles),
     }
+    batch = float(jax.hessian(lambda m: total(m, "diffrax"))(0.092))
+    assert batch == pytest.approx(hess["diffrax"], rel=1e-10)
     h = 1e-4
     slope = [sum(float(jax.jvp(one(a), (0.092 + d,), (1.0,))[1]) for a in angles) for d in (h, -h)]
     assert hess["diffrax"] == pytest.approx((slope[0] - slope[1]) / (2 * h), rel=1e-4)

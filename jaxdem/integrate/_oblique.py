@@ -214,10 +214,7 @@ def _solve_scaled(p: ObliqueCoefficients) -> ObliqueEnd:
 
 
 def _solve_batch(p: ObliqueCoefficients) -> ObliqueEnd:
-    """A batch (1-D fields) of `_solve_scaled`, its rule inside the `vmap`. (One `transposable`
-    over the whole batch, as Gear's, would make `jax.hessian` of a batch work, which fails here
-    in JAX: a `broadcast_in_dim` of the wrong rank in the jvp of the transposed rule; but it
-    compiled every derivative program 10-14 s slower: docs/model.md §9.11.)"""
+    """A batch (1-D fields) of `_solve_scaled`, its rule inside the `vmap`."""
     return jax.vmap(_solve_scaled)(p)
 
 
@@ -234,5 +231,10 @@ def solve_oblique(p: ObliqueCoefficients) -> ObliqueEnd:
     if shape == ():
         return _solve_scaled_jit(p)
     flat = ObliqueCoefficients(*(jnp.broadcast_to(x, shape).reshape(-1) for x in p))
-    end = in_lane_bucket(_solve_batch_jit, flat)
+    # Traced by the caller (its jit, vmap or derivative), the batch is inlined into the caller's
+    # program rather than called as a nested jit: JAX's linearisation of the nested jit fails
+    # in `jax.hessian` of a batch (a `broadcast_in_dim` of the wrong rank, jax 0.10), the
+    # inlined solve does not (docs/model.md §9.11).
+    traced = any(isinstance(x, jax.core.Tracer) for x in flat)
+    end = in_lane_bucket(_solve_batch if traced else _solve_batch_jit, flat)
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)

@@ -217,7 +217,7 @@ def oblique_impact_components(
     jit- and vmap-able; differentiable in every numerical input in forward and reverse mode
     with either solver (`jax.jvp`, `jax.grad`, `jax.jacrev`, `jax.hessian`: the Jacobian
     columns of the perturbed coefficients, transposed for reverse mode, docs/model.md §9.4,
-    §9.11; `jax.hessian` of a diffrax *batch* fails in JAX: take it per impact, or on Gear);
+    §9.11);
     concrete inputs are validated (`ValueError` naming the parameter)."""
     check_oblique_solver(solver, steps_per_contact)
     law = tangential_law(tangential)
