@@ -193,6 +193,9 @@ def test_fit_recovers_known_parameters(curve, tmp_path, capsys):
     assert result["converged"]
     # The command fits at the library's step count for fits, not at the impact default.
     assert result["steps_per_contact"] == CALIBRATION_STEPS
+    # ... and reports the model's options and the start it fitted from.
+    assert result["model"] == "elastic-plastic" and result["yield_law"] == "continuous"
+    assert result["params"]["yield_strength"] == 400e6 and result["params"]["alpha_d"] == 0.2
     for name, value in truth.items():
         fitted = result["parameters"][name]
         assert abs(fitted["value"] - value) < 3 * fitted["std"], (name, fitted, value)

@@ -285,6 +285,8 @@ def test_two_spheres_conserve_momentum(capsys):
     relative normal velocity is e times the approach."""
     code, r, _ = run(capsys, [*PAIR, *STEEL, "--angle", "30"])
     assert code == 0 and r["valid"] and r["status"] == "detached"
+    assert (r["youngs_modulus_1"], r["poisson_ratio_1"]) == (380e9, 0.23)
+    assert (r["youngs_modulus_2"], r["poisson_ratio_2"]) == (2e11, 0.3)
     s1, s2 = r["sphere_1"], r["sphere_2"]
     m1, m2 = (4.0 / 3.0 * math.pi * rho * rad**3 for rho, rad in ((4000, RADIUS), (7800, 5e-3)))
     assert s1["mass"] == pytest.approx(m1, rel=1e-12) and s2["mass"] == pytest.approx(m2, rel=1e-12)

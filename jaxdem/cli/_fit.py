@@ -205,7 +205,7 @@ def _run_fit(args: argparse.Namespace) -> int:
         fit = fit_restitution_curve(
             v, data, params, model, fit=names, sigma=sig, steps_per_contact=steps
         )
-    _report(args, fit, model, steps, v, data)
+    _report(args, fit, model, options, v, data, params)
     if args.plot is not None:
         from ..plot import plot_fit
         from ._common import save_plot
@@ -214,18 +214,18 @@ def _run_fit(args: argparse.Namespace) -> int:
     return 0 if fit.converged else 1
 
 
-def _report(args: argparse.Namespace, fit, model, steps: int, v, data) -> None:
-    """Print the fit (a JSON object with `--json`)."""
+def _report(args: argparse.Namespace, fit, model, options: dict, v, data, params) -> None:
+    """Print the fit (a JSON object with `--json`: with the model's options and the `params`
+    the fit started from, the parameters it did not fit held at theirs)."""
     import numpy as np
 
-    from ._common import json_number, print_json
+    from ._common import json_number, params_dict, print_json
 
     residuals = data - fit.restitution
     if args.json:
         print_json(
             {
-                "model": model.name,
-                "steps_per_contact": steps,
+                **options,
                 "parameters": {
                     n: {"value": json_number(x), "std": json_number(s)}
                     for n, x, s in zip(fit.names, fit.values, fit.std, strict=True)
@@ -238,6 +238,7 @@ def _report(args: argparse.Namespace, fit, model, steps: int, v, data) -> None:
                 "converged": fit.converged,
                 "iterations": fit.iterations,
                 "loss": json_number(fit.loss),
+                "params": params_dict(params),
             }
         )
         return

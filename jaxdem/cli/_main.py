@@ -244,7 +244,9 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         "loss": json_number(fit.loss),
     }
     if args.json:
-        print_json({**result, "v0": args.v0, **options, "params": params_dict(params)})
+        # (the parameters of the calibrated impact: the preset's alpha_d was not used)
+        calibrated = params_dict(params._replace(alpha_d=float(fit.alpha_d)))
+        print_json({**result, "v0": args.v0, **options, "params": calibrated})
         return 0 if result["converged"] else 1
     status = "converged" if result["converged"] else "NOT converged (target unreachable?)"
     print(

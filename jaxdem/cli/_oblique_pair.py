@@ -157,7 +157,15 @@ def run_pair_impact(args: argparse.Namespace) -> int:
                   omega0_2=pair["omega0_2"])  # fmt: skip
     settings |= {k: pair[k] for k in ("sphere_radius", "sphere_mass", "density_1", "density_2")}
     if args.json:
-        print_json({**result, **inputs, **settings, "alpha_d": kwargs["alpha_d"]})
+        # Each sphere's elastic constants (sphere 2's are the target flags'), and the normal
+        # law's parameters the solve read (the preset's R_eff and mass factor do not apply).
+        elastic = {"youngs_modulus_1": kwargs["youngs_modulus"],
+                   "poisson_ratio_1": kwargs["poisson_ratio"],
+                   "youngs_modulus_2": _json(kwargs["target_youngs_modulus"]),
+                   "poisson_ratio_2": kwargs["target_poisson_ratio"]}  # fmt: skip
+        law = {k: kwargs[k] for k in ("surface_energy", "separation") if k in kwargs}
+        print_json({**result, **inputs, **settings, "alpha_d": kwargs["alpha_d"], **elastic,
+                    **law})  # fmt: skip
     else:
         _print_pair(result, inputs, settings, kwargs)
     return 0 if bool(rel.converged) else 1
