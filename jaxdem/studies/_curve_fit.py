@@ -190,7 +190,7 @@ def law_parameters(model, params) -> tuple[str, ...]:
     forward-mode derivative of `model.coefficients` each, no impact solved). A parameter
     outside it (e.g. `surface_energy` for Tomas' laws, `adhesion_force` for JKR) cannot move
     the law's restitution."""
-    base = Params(*(jnp.asarray(x, jnp.float64) for x in params))
+    base = Params(*(jnp.asarray(x, dtype=float) for x in params))
     used = []
     for name in FITTABLE:
 
