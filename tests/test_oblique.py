@@ -471,22 +471,31 @@ def test_float32_decides_what_float64_decides(solver):
         np.testing.assert_allclose(a, b, rtol=rtol, err_msg=field)
     # The adhesive laws (the same compiled solves: the normal law is traced): at 0.2 m/s, w =
     # 5 J/m^2, the pull-off force is ~1 % of the peak normal force; one captured lane (JKR at
-    # 2 mm/s, 10 deg: this sphere's JKR sticking velocity is 2-5 mm/s).
+    # 2 mm/s, 10 deg: this sphere's JKR sticking velocity is 2-5 mm/s); DMT with the van der
+    # Waals tail at 3 mm/s, where the lane of 85 deg (V_n 0.26 mm/s) is captured (closer to its
+    # v_cs, the climb out of the tail amplifies the error of the contact's rebound).
     kw = kw | dict(restitution=None, alpha_d=0.0144, surface_energy=5.0)
-    for model, speed in (("dmt", 0.2), ("jkr", 0.2)):
+    captured = {
+        "dmt": [False] * 5,
+        "jkr": [True] + [False] * 4,
+        "dmt-tail": [False] * 4 + [True],
+    }
+    for name, speed in (("dmt", 0.2), ("jkr", 0.2), ("dmt-tail", 3e-3)):
+        model, tail = name[:3], {"separation": 4e-10} if name == "dmt-tail" else {}
         v = np.where(angles == 10.0, 0.01 * speed, speed) if model == "jkr" else speed
-        out64 = oblique_impact_components(v * np.cos(th), v * np.sin(th), 0.092, model=model, **kw)
+        out64 = oblique_impact_components(v * np.cos(th), v * np.sin(th), 0.092, model=model,
+                                          **kw, **tail)  # fmt: skip
         with jax.enable_x64(False):
             vn, vt = (jnp.asarray(v * f(th), jnp.float32) for f in (np.cos, np.sin))
-            out32 = oblique_impact_components(vn, vt, 0.092, model=model, **kw)
+            out32 = oblique_impact_components(vn, vt, 0.092, model=model, **kw, **tail)
         assert bool(np.all(out64.converged)), model
-        assert np.asarray(out64.stuck).tolist() == [model == "jkr"] + [False] * 4, model
+        assert np.asarray(out64.stuck).tolist() == captured[name], name
         ok = np.asarray(out32.converged)
-        assert ok.all() if solver == "gear" else ok.sum() >= 4, (model, ok)
+        assert ok.all() if solver == "gear" else ok.sum() >= 4, (name, ok)
         for flag in ("sliding", "stuck"):
             a, b = np.asarray(getattr(out32, flag))[ok], np.asarray(getattr(out64, flag))[ok]
-            np.testing.assert_array_equal(a, b, err_msg=f"{model} {flag}")
+            np.testing.assert_array_equal(a, b, err_msg=f"{name} {flag}")
         rebound = ok & ~np.asarray(out64.stuck)
         for field in ("tangential_restitution", "angular_velocity", "normal_restitution"):
             a, b = (np.asarray(getattr(o, field))[rebound] for o in (out32, out64))
-            np.testing.assert_allclose(a, b, rtol=tol, err_msg=f"{model} {field}")
+            np.testing.assert_allclose(a, b, rtol=tol, err_msg=f"{name} {field}")
