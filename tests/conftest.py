@@ -100,6 +100,10 @@ SLOW = {
     # jvp and the chain's grad; Gear's oblique outcomes against the chain's: test_oblique_gear;
     # the chain's reverse mode against its forward mode and central differences: test_oblique
     "test_gear_reverse_mode_is_the_chains",
+    # jax.grad of the critical sticking velocity (its implicit-function rule, ~45 s a model
+    # cold), against central differences; vmap and jit of it: test_transforms; the concrete
+    # sensitivity's gradient (the same formula): test_calibrate (slow tier). Its own.
+    "test_grad_of_the_critical_sticking_velocity_is_its_central_difference",
     # jax.hessian of an oblique batch, both solvers (~175 s cold); first-order reverse mode
     # against forward mode: test_oblique.py::test_derivatives_against_central_differences
     "test_hessian_of_a_batch_on_both_solvers",

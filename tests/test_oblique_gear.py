@@ -132,6 +132,39 @@ def test_error_falls_with_the_scheme_order(runs):
         assert coarse[name] < 10 * TOL
 
 
+def test_the_step_is_differentiable_at_zero_adhesion():
+    """Gear's base step follows the contact time at the speed the DMT well adds, whose depth
+    grows as f_a^(5/3) (`contact_time`): its derivative at f_a = 0 (DMT without adhesion, the
+    Hertz-Tsuji law) is 0, not the NaN of 0 times the infinite slope of f_a^(2/3), which made
+    every derivative of a w = 0 DMT impact on Gear NaN; above it, the slope of
+    2.9432 (1 + 2 c f^(5/3))^(-1/10), c = 0.6 * 0.8^(2/3)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxdem.integrate import ObliqueCoefficients
+    from jaxdem.integrate._oblique_gear import HERTZ_CONTACT_TIME, contact_time
+    from jaxdem.integrate._oblique_normal import DMT
+
+    ones = ObliqueCoefficients(*(jnp.ones(()) for _ in ObliqueCoefficients._fields))
+
+    def t_c(f):
+        return contact_time(ones._replace(law=jnp.asarray(float(DMT)), adhesion=f))
+
+    assert float(jax.grad(t_c)(0.0)) == 0.0
+    c, f = 0.6 * 0.8 ** (2 / 3), 0.5
+    slope = (
+        HERTZ_CONTACT_TIME
+        * -0.1
+        * (1 + 2 * c * f ** (5 / 3)) ** -1.1
+        * 2
+        * c
+        * 5
+        / 3
+        * f ** (2 / 3)
+    )
+    assert float(jax.grad(t_c)(f)) == pytest.approx(slope, rel=1e-12)
+
+
 def test_unknown_solver_refused():
     with pytest.raises(ValueError, match="solver"):
         oblique_impact_components(1.0, 0.5, 0.3, solver="euler", **MATERIAL)

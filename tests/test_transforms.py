@@ -81,6 +81,26 @@ def test_vmap_of_the_critical_sticking_velocity_is_the_loop_over_it():
     assert batched[0] > batched[1]
 
 
+def test_grad_of_the_critical_sticking_velocity_is_its_central_difference():
+    """`jax.grad` of `critical_sticking_velocity` (a bisection has no derivative of its own:
+    the implicit-function theorem at the bracket's detached end, `_vcs_tangent`) against a
+    central difference of bisections to 1e-8, in R_eff (limestone, elastic-plastic) and in
+    alpha_d (JKR, where the derivative through the bisection's range was 2.1 times too low)."""
+    r = 0.3e-6
+
+    def vcs(x, name="r_eff", model="elastic-plastic", rtol=1e-3):
+        params = jaxdem.limestone(**{name: x})
+        return jaxdem.critical_sticking_velocity(params, model, rtol=rtol).v_cs
+
+    def fd(x, name, model):
+        plus, minus = (float(vcs(x * f, name, model, 1e-8)) for f in (1.001, 0.999))
+        return (plus - minus) / (0.002 * x)
+
+    assert float(jax.grad(vcs)(r)) == pytest.approx(fd(r, "r_eff", "elastic-plastic"), rel=2e-3)
+    grad = float(jax.grad(lambda a: vcs(a, "alpha_d", "jkr"))(0.2))
+    assert grad == pytest.approx(fd(0.2, "alpha_d", "jkr"), rel=2e-3)
+
+
 @pytest.fixture(scope="module")
 def alphas():
     return jnp.array([0.1, 0.3, 0.5])

@@ -126,7 +126,8 @@ def contact_time(p: ObliqueCoefficients) -> Array:
     the contact speed $(1 + 2W)^{1/2}$ ($W$: the depth of the DMT well, $\tfrac35f_a
     (\tfrac45f_a)^{2/3}$; the JKR one is bounded by $\phi\lambda$), $t_c \propto v^{-1/5}$."""
     f = jnp.maximum(p.adhesion, 0.0)
-    well = jnp.where(p.law == HERTZ, 0.0, 0.6 * f * (0.8 * f) ** (2.0 / 3.0))
+    # (as f^(5/3): the product f (0.8 f)^(2/3) has a NaN derivative at f = 0, 0 times inf)
+    well = jnp.where(p.law == HERTZ, 0.0, 0.6 * 0.8 ** (2.0 / 3.0) * f ** (5.0 / 3.0))
     well = jnp.where(p.law == JKR, f * p.lam, well)
     return HERTZ_CONTACT_TIME * (1.0 + 2.0 * well) ** -0.1
 

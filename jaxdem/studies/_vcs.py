@@ -253,6 +253,55 @@ def _vcs_kernel(
     return v_cs, b.lower, b.upper, b.status, b.transitions, b.valid
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(4, 5))
+def _vcs_differentiable(params, v_min, v_max, steps, options, n_scan, n_bisect):
+    """`_vcs_kernel` with the derivative of $v_{cs}$ by the implicit-function theorem (a
+    bisection of a classification has none of its own): `_vcs_tangent`."""
+    return _vcs_kernel(params, v_min, v_max, steps, options, n_scan, n_bisect)
+
+
+@functools.partial(_vcs_differentiable.defjvp, symbolic_zeros=True)
+def _vcs_tangent(options, n_scan, primals, tangents):
+    r"""$v_{cs}$ is the root of the exit kinetic energy $\Phi(v_0, p) = (v_0e)^2$, which falls
+    linearly to zero as $v_0 \to v_{cs}^+$, so
+    $dv_{cs} = -(\partial\Phi/\partial p\cdot dp)/(\partial\Phi/\partial v_0)$, both taken
+    through the impact at the bracket's detached end (`critical_velocity_sensitivity`'s
+    formula; relative error of order `rtol`), forward mode in the perturbed parameters only
+    (linear in their tangents, so reverse mode transposes it). NaN where $v_{cs}$ is not
+    found, or $\Phi$ does not fall to it (the search range's tangent does not enter: the
+    root does not depend on where the search started). The bracket's ends move with it."""
+    params, v_min, v_max, steps, n_bisect = primals
+    res = _vcs_kernel(params, v_min, v_max, steps, options, n_scan, n_bisect)
+    v_cs, upper = res[0], res[2]
+    kw = dict(options)
+    found = jnp.isfinite(v_cs)
+    v1 = jnp.where(found, upper, 1.0)
+
+    def phi(p, v):
+        return (v * impact(p, v, steps_per_contact=steps, **kw).restitution) ** 2
+
+    dp = tangents[0]
+    moved = [i for i, t in enumerate(dp) if not isinstance(t, jax.custom_derivatives.SymbolicZero)]
+    if moved:
+
+        def phi_of(*x):
+            q = list(params)
+            for i, xi in zip(moved, x, strict=True):
+                q[i] = xi
+            return phi(Params(*q), v1)
+
+        x0 = tuple(params[i] for i in moved)
+        dx = tuple(jnp.broadcast_to(dp[i], jnp.shape(params[i])) for i in moved)
+        _, phi_p = jax.jvp(phi_of, x0, dx)
+        _, phi_v = jax.jvp(lambda v: phi(params, v), (v1,), (jnp.ones_like(v1),))
+        smooth = found & (phi_v > 0)
+        dv = jnp.where(smooth, -phi_p / jnp.where(smooth, phi_v, 1.0), jnp.nan)
+    else:
+        dv = jnp.zeros_like(v_cs)
+    float0 = [np.zeros(jnp.shape(r), dtype=jax.dtypes.float0) for r in res[3:]]
+    return res, (dv, dv, dv, *float0)
+
+
 #: The kernel on concrete inputs: jitted, its traced program kept on disk (`jaxdem._runtime.traces`);
 #: static: the impact options and the scan (it sizes the scan's table); traced: the step count
 #: and the number of bisections (an int32 scalar: the loop's trip count).
@@ -296,7 +345,9 @@ def critical_sticking_velocity(
     (`yield_law`, `damping_overlap`, `max_steps`, ...) go to `jaxdem.impact`.
 
     Works on concrete values (sharded, chunked, validated) and under `jax.jit`/`jax.vmap`
-    (traced values: one fused computation). One compiled function per static configuration
+    (traced values: one fused computation); differentiable there (`jax.grad`, `jax.jvp`) by
+    the implicit-function theorem at the bracket's detached end (`_vcs_tangent`, docs/model.md
+    §4), NaN where `v_cs` was not found. One compiled function per static configuration
     (model, options, `n_scan`, lane count), reused across calls, across step counts and
     across tolerances (`steps_per_contact` and the number of bisections that `rtol` asks for
     are traced inputs of the kernel).
@@ -330,7 +381,9 @@ def critical_sticking_velocity(
         leaves = list(params) + [lo, hi, estimate]
         shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in leaves))
         flat = [jnp.broadcast_to(x, shape).reshape(-1) for x in leaves]
-        res = _vcs_kernel(Params(*flat[:-3]), flat[-3], flat[-2], steps, rest, n_scan, n_bisect)
+        res = _vcs_differentiable(
+            Params(*flat[:-3]), flat[-3], flat[-2], steps, rest, n_scan, n_bisect
+        )
         res = [r.reshape(shape) for r in res]
         return CriticalVelocity(*res[:5], flat[-1].reshape(shape), res[5])
 
