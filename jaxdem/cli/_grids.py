@@ -51,10 +51,11 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 #: inverse is the non-adhesive Hertz-Tsuji law's, checked on one adhesion.
 _ONE_WITH_RESTITUTION = {
     "alpha_d": "--restitution sets alpha_d",
-    "adhesion_force": "--restitution's inverse is the non-adhesive Hertz-Tsuji law's, checked "
-    "on one --adhesion-force",
-    "surface_energy": "--restitution's inverse is the non-adhesive Hertz-Tsuji law's, checked "
-    "on one --surface-energy",
+    **{
+        name: "--restitution's inverse is the non-adhesive Hertz-Tsuji law's, checked on one "
+        f"--{name.replace('_', '-')}"
+        for name in ("adhesion_force", "surface_energy")
+    },
 }
 
 

@@ -204,32 +204,35 @@ def _check_flags(args: argparse.Namespace) -> None:
         check_restitution(args)
     gear = getattr(args, "solver", None) == "gear"
     rigid = math.isinf(args.target_youngs_modulus or 0.0)
-    not_taken = {
-        "--steps-per-contact": args.steps_per_contact is not None and not gear,
-        "--plot": getattr(args, "plot", None) is not None,
-        "--chunk-size": getattr(args, "chunk_size", None) is not None,
-        "--yield-law": getattr(args, "yield_law", None) is not None,
-        "--damping-overlap": getattr(args, "damping_overlap", None) is not None,
-        "--adhesion-scaling": getattr(args, "adhesion_scaling", None) is not None,
-        "--target-poisson-ratio": rigid and args.target_poisson_ratio is not None,
+    tomas = (
+        "it is an option of Tomas' plastic law; the oblique normal laws are Hertz-Tsuji, DMT "
+        "and JKR"
+    )
+    not_taken = {  # flag: (given, why the oblique impact does not take it)
+        "--steps-per-contact": (
+            args.steps_per_contact is not None and not gear,
+            "its default solve is diffrax's adaptive one (rtol 1e-10), no Gear steps (give "
+            "--solver gear for Gear's)",
+        ),
+        "--plot": (getattr(args, "plot", None) is not None, "it has no plot so far"),
+        "--chunk-size": (
+            getattr(args, "chunk_size", None) is not None,
+            "the oblique sweep is one vmapped solve",
+        ),
+        "--yield-law": (getattr(args, "yield_law", None) is not None, tomas),
+        "--damping-overlap": (getattr(args, "damping_overlap", None) is not None, tomas),
+        "--adhesion-scaling": (
+            getattr(args, "adhesion_scaling", None) is not None,
+            "it scales F_h0 over an --r-eff-range, and the oblique sweep takes no parameter ranges",
+        ),
+        "--target-poisson-ratio": (
+            rigid and args.target_poisson_ratio is not None,
+            "a rigid target (--target-youngs-modulus inf) has no Poisson ratio that enters",
+        ),
     }
-    why = {
-        "--steps-per-contact": "its default solve is diffrax's adaptive one (rtol 1e-10), no "
-        "Gear steps (give --solver gear for Gear's)",
-        "--plot": "it has no plot so far",
-        "--chunk-size": "the oblique sweep is one vmapped solve",
-        "--yield-law": "it is an option of Tomas' plastic law; the oblique normal laws are "
-        "Hertz-Tsuji, DMT and JKR",
-        "--damping-overlap": "it is an option of Tomas' plastic law; the oblique normal laws "
-        "are Hertz-Tsuji, DMT and JKR",
-        "--adhesion-scaling": "it scales F_h0 over an --r-eff-range, and the oblique sweep "
-        "takes no parameter ranges",
-        "--target-poisson-ratio": "a rigid target (--target-youngs-modulus inf) has no "
-        "Poisson ratio that enters",
-    }
-    for flag, given in not_taken.items():
+    for flag, (given, why) in not_taken.items():
         if given:
-            raise UserError(f"{flag} is not taken by the oblique impact: {why[flag]}")
+            raise UserError(f"{flag} is not taken by the oblique impact: {why}")
 
 
 def check_angles(flag: str, angles) -> None:

@@ -235,6 +235,8 @@ def solve_oblique(p: ObliqueCoefficients) -> ObliqueEnd:
     # program rather than called as a nested jit: JAX's linearisation of the nested jit fails
     # in `jax.hessian` of a batch (a `broadcast_in_dim` of the wrong rank, jax 0.10), the
     # inlined solve does not (docs/model.md §9.11).
-    traced = any(isinstance(x, jax.core.Tracer) for x in flat)
-    end = in_lane_bucket(_solve_batch if traced else _solve_batch_jit, flat)
+    if any(isinstance(x, jax.core.Tracer) for x in flat):
+        end = _solve_batch(flat)
+    else:
+        end = in_lane_bucket(_solve_batch_jit, flat)
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), end)

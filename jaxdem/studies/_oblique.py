@@ -102,8 +102,6 @@ OBLIQUE_MODELS = {"elastic": 0, "hertz": 0, "dmt": 1, "jkr": 2}
 #: The `solver` names of `oblique_impact`: the diffrax chain (`jaxdem.integrate.solve_oblique`)
 #: and Gear's scheme (`jaxdem.integrate.solve_oblique_gear`).
 OBLIQUE_SOLVERS = ("diffrax", "gear")
-#: The normal laws' names by their code (for messages).
-NORMAL_MODEL_NAMES = {0: "elastic", 1: "dmt", 2: "jkr"}
 
 
 def _normal_law(model: Any, surface_energy: Any, restitution: Any) -> int:
@@ -237,7 +235,7 @@ def oblique_impact_components(
     r = jnp.asarray(radius, dtype=float)
     mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
     # The van der Waals tail, crossed in closed form: V_n from here on is the speed at contact.
-    depth = _tail_depth(normal_law, separation, cutoff, w, r)
+    depth = _tail_depth(model, separation, cutoff, w, r)
     vn = vn_in if depth is None else jnp.sqrt(vn_in**2 + 2.0 * depth / mass)
     e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
     g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
@@ -280,7 +278,7 @@ def oblique_impact_components(
     return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
 
 
-def _tail_depth(law: int, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
+def _tail_depth(model: str, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
     r"""The depth of DMT's van der Waals tail, $W = \int_0^{cz_0} 2\pi wR\,z_0^2/(z_0 + g)^2\,dg
     = 2\pi wRz_0\,c/(1 + c)$ (J; `jaxdem.contact.DMTModel`'s tail potential at contact), or
     None without a tail (`separation` None). No tangential force acts out of contact, so the
@@ -289,10 +287,10 @@ def _tail_depth(law: int, separation: Any, cutoff: Any, w: Array, r: Array) -> A
     energy in contact cannot climb the tail (the escape energy counts $W$)."""
     if separation is None:
         return None
-    if law != 1:
+    if model != "dmt":
         raise ValueError(
-            "separation: the van der Waals tail is the DMT law's (model 'dmt'); "
-            f"model {NORMAL_MODEL_NAMES[law]!r} has none"
+            f"separation: the van der Waals tail is the DMT law's (model 'dmt'); model {model!r} "
+            "has none"
         )
     _check("separation", separation, lambda z: z > 0, "> 0 m (z0, the tail's range)")
     _check("cutoff", cutoff, lambda c: c > 0, "> 0 (in units of the separation z0)")

@@ -284,16 +284,19 @@ def _vcs_tangent(options, n_scan, primals, tangents):
     moved = [i for i, t in enumerate(dp) if not isinstance(t, jax.custom_derivatives.SymbolicZero)]
     if moved:
 
-        def phi_of(*x):
+        def phi_of(v, *x):
             q = list(params)
             for i, xi in zip(moved, x, strict=True):
                 q[i] = xi
-            return phi(Params(*q), v1)
+            return phi(Params(*q), v)
 
+        # One linearisation (one impact with the columns of v0 and the moved parameters),
+        # applied along v0 and along the parameters' tangents.
         x0 = tuple(params[i] for i in moved)
         dx = tuple(jnp.broadcast_to(dp[i], jnp.shape(params[i])) for i in moved)
-        _, phi_p = jax.jvp(phi_of, x0, dx)
-        _, phi_v = jax.jvp(lambda v: phi(params, v), (v1,), (jnp.ones_like(v1),))
+        _, linear = jax.linearize(phi_of, v1, *x0)
+        phi_p = linear(jnp.zeros_like(v1), *dx)
+        phi_v = linear(jnp.ones_like(v1), *(jnp.zeros_like(x) for x in x0))
         smooth = found & (phi_v > 0)
         dv = jnp.where(smooth, -phi_p / jnp.where(smooth, phi_v, 1.0), jnp.nan)
     else:
