@@ -320,8 +320,9 @@ def test_fit_reads_a_byte_order_mark():
 
 def test_fit_refuses_data_that_cannot_determine_it(curve, capsys, monkeypatch):
     """Every impact sticks at the starting values (the elastic law sticks below v_cs: 1 mm/s is
-    far below), or e does not depend on the parameter (the elastic law never yields: e is
-    independent of p_f): refused before the fit, which is never called."""
+    far below), or e does not depend on a parameter the law reads (without the jump-in force,
+    its range changes nothing), or the law does not read it (the elastic law never yields):
+    refused before the fit, which is never called."""
     import jaxdem
     import jaxdem.studies._curve_fit
 
@@ -334,8 +335,10 @@ def test_fit_refuses_data_that_cannot_determine_it(curve, capsys, monkeypatch):
     assert v_cs > 0.01  # the energy estimate of v_cs (docs/model.md §5): all of slow.csv sticks
     _refused(capsys, ["fit", slow, "--model", "elastic"], "slow.csv", "no impact", "detaches")
     fast = curve("fast.csv", "v0,e\n1,0.5\n1.5,0.4\n2,0.3\n")
+    argv = ["fit", fast, "--model", "elastic", "--adhesion-force", "0", "--fit", "separation"]
+    _refused(capsys, argv, "fast.csv", "does not change with separation")
     argv = ["fit", fast, "--model", "elastic", "--fit", "yield_strength"]
-    _refused(capsys, argv, "fast.csv", "does not change with yield_strength")
+    _refused(capsys, argv, "--fit yield_strength", "does not read it", "it reads alpha_d")
 
 
 def test_fit_progress_line(capsys):
@@ -425,6 +428,14 @@ IGNORED = [
       "--adhesion-scaling", "proportional"], "--adhesion-scaling"),
     (["vcs", "--model", "dmt", "--r-eff-range", "1e-7,1e-6", "--adhesion-scaling",
       "proportional"], "--adhesion-scaling"),
+    # a material parameter the law does not read (`ContactModel.reads`)
+    (["impact", "--v0", "0.5", "--model", "jkr", "--kappa-p", "0.1"], "--kappa-p"),
+    (["impact", "--v0", "0.5", "--model", "dmt", "--separation", "4e-10"], "--separation"),
+    (["impact", "--v0", "0.5", "--surface-energy", "0.1"], "--surface-energy"),
+    (["sweep", "--model", "thornton-ning", "--v0", "0.5", "--adhesion-force-range=-2e-9,0"],
+     "--adhesion-force-range"),
+    (["impact", "--v0", "0.5", "--angle", "30", "--friction", "0.3", "--yield-strength", "1e8"],
+     "--yield-strength"),
 ]  # fmt: skip
 
 

@@ -153,3 +153,47 @@ def test_command_line_takes_the_registered_model(capsys, params):
     code = main(["impact", "--model", "spring-dashpot", "--v0", "1", "--yield-law", "printed"])
     err = capsys.readouterr().err
     assert code == 2 and "yield_law" in err and len(err.strip().splitlines()) == 1
+
+
+#: One impact per built-in law that detaches (after yielding, where the law yields), so that
+#: every parameter the law reads moves its outcome.
+READS_CASES = {
+    "elastic": ("limestone", 1.0),
+    "elastic-plastic": ("limestone", 1.0),
+    "jkr": ("limestone", 1.0),
+    "dmt": ("limestone", 1.0),
+    "thornton-ning": ("ammonium-fluorescein-silicon", 3.0),
+}
+
+
+def _moved(params, name):
+    """`params` with the field `name` moved to another valid value (down by 10 %, keeping
+    Thornton-Ning's surface energy below its bound; a zero to a small non-zero value)."""
+    x = float(getattr(params, name))
+    small = {"alpha_d": 0.1, "adhesion_force": -1e-9, "surface_energy": 0.01}
+    small["kappa_p"] = 0.1 * float(params.kappa_a)
+    return params._replace(**{name: 0.9 * x if x != 0 else small[name]})
+
+
+@pytest.mark.parametrize("name", READS_CASES)
+def test_a_law_reads_exactly_the_parameters_it_declares(name):
+    """`ContactModel.reads` is the truth: moving a field outside it changes no outcome (to
+    rounding), moving one inside it changes the outcome of a detaching impact. The command line
+    refuses the flags of the fields outside it (`tests/test_cli_safety.py`)."""
+    material, v0 = READS_CASES[name]
+    base = jaxdem.load_material(material)
+    fields = jaxdem.Params._fields
+    batch = [base] + [_moved(base, f) for f in fields]
+    params = jaxdem.Params(*(np.array([float(getattr(p, f)) for p in batch]) for f in fields))
+    out = jaxdem.impact(params, np.full(len(batch), v0), name)  # one 16-lane program
+    assert np.all(np.asarray(out.status) == jaxdem.DETACHED)
+    q = np.stack(
+        [
+            np.asarray(getattr(out, k))
+            for k in ("restitution", "max_overlap", "contact_time", "energy_damping")
+        ]
+    )
+    change = np.max(np.abs(q[:, 1:] - q[:, :1]) / np.abs(q[:, :1]), axis=0)
+    reads = jaxdem.ContactModel.named(name).reads()
+    for field, moved in zip(fields, change, strict=True):
+        assert (moved > 1e-6) if field in reads else (moved < 1e-12), (field, moved)

@@ -343,7 +343,30 @@ def params_from_args(args: argparse.Namespace, rigid_target: bool = False):
 
 
 def contact_model(args: argparse.Namespace):
-    """The `ContactModel` the model flags name (its options checked: one line if wrong)."""
+    """The `ContactModel` the model flags name (its options checked: one line if wrong), and
+    no material flag or range (`--kappa-p`, `--yield-strength-range`) of a parameter it does
+    not read (`ContactModel.reads`): it would change nothing."""
+    model = _model_of_flags(args)
+    reads = model.reads()
+    if reads is not None:
+        unread = [
+            f"--{n.replace('_', '-')}{suffix}"
+            for n in PARAM_NAMES
+            if n not in reads
+            for suffix in ("", "-range")
+            if getattr(args, n + suffix.replace("-", "_"), None) is not None
+        ]
+        if unread:
+            read = ", ".join(n for n in PARAM_NAMES if n in reads)
+            raise UserError(
+                f"{' '.join(unread)}: the {model.name} law does not read "
+                f"{'this parameter' if len(unread) == 1 else 'these parameters'}, so "
+                f"{'it' if len(unread) == 1 else 'they'} would change nothing (it reads {read})"
+            )
+    return model
+
+
+def _model_of_flags(args: argparse.Namespace):
     from ..contact import make_model
 
     options = dict(

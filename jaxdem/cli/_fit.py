@@ -279,9 +279,10 @@ def fit_names(text: str, model, params) -> tuple[str, ...]:
     unused = [n for n in names if n not in used]
     if unused:
         raise UserError(
-            f"--fit {', '.join(unused)}: the {model.name} law does not use "
-            f"{'it' if len(unused) == 1 else 'them'} (its coefficients do not depend on "
-            f"{'it' if len(unused) == 1 else 'them'}); they depend on {', '.join(used)}"
+            f"--fit {', '.join(unused)}: the {model.name} law does not read "
+            f"{'it' if len(unused) == 1 else 'them'}, so its restitution cannot determine "
+            f"{'it' if len(unused) == 1 else 'them'}; of the fittable parameters it reads "
+            f"{', '.join(used)}"
         )
     zero = [n for n in names if float(getattr(params, n)) == 0]
     if zero:

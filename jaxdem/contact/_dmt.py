@@ -43,7 +43,7 @@ import jax.numpy as jnp
 
 from .._params import Params, effective_mass, hertz_stiffness, hertz_time, restitution_from_damping
 from ._jkr import DAMPING_RATIO, RELAXATION_STEPS, escape_speed_margin, overdamped_factor
-from ._model import ContactModel, Scales, register_model
+from ._model import ELASTIC_READS, ContactModel, Scales, register_model
 
 Array = jax.Array
 
@@ -105,6 +105,10 @@ class DMTModel(ContactModel):
 
     def options(self):
         return {"tail": self.tail, "cutoff": self.cutoff} if self.tail else {"tail": False}
+
+    def reads(self) -> frozenset[str]:
+        """The elastic constants, mass and damping, $w$; with the tail also its range $z_0$."""
+        return ELASTIC_READS | {"surface_energy"} | ({"separation"} if self.tail else set())
 
     @property
     def edge(self) -> float:

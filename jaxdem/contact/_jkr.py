@@ -79,7 +79,7 @@ from .._params import (
     restitution_from_damping,
     show_value,
 )
-from ._model import ContactModel, Scales, register_model
+from ._model import ELASTIC_READS, ContactModel, Scales, register_model
 
 Array = jax.Array
 
@@ -222,6 +222,10 @@ class JKRModel(ContactModel):
     @property
     def name(self) -> str:
         return "jkr"
+
+    def reads(self) -> frozenset[str]:
+        """The elastic constants, mass and damping, and $w$."""
+        return ELASTIC_READS | {"surface_energy"}
 
     @property
     def u_end(self) -> float:

@@ -35,6 +35,9 @@ A model describes a *hybrid system* in internal (dimensionless) units:
   `detachment_overlap`, `yielded`, `is_touching`, and `strain_limit` (the largest $h/R^{eff}$
   inside the law's assumptions).
 
+`reads` names the `Params` fields a law reads (`ELASTIC_READS` and its own), so that a flag or a
+fit of a field it ignores is refused rather than silently without effect.
+
 Models are frozen dataclasses: hashable, so a model is a static argument of `jit` and one
 compiled function serves every parameter value.
 """
@@ -69,6 +72,22 @@ class Scales(NamedTuple):
     @property
     def energy(self) -> Array:
         return self.force * self.length
+
+
+#: The `Params` fields every built-in law reads: both bodies' elastic constants, the geometry,
+#: the mass and Tsuji's damping.
+ELASTIC_READS = frozenset(
+    {
+        "youngs_modulus",
+        "poisson_ratio",
+        "density",
+        "r_eff",
+        "mass_factor",
+        "alpha_d",
+        "target_youngs_modulus",
+        "target_poisson_ratio",
+    }
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,6 +128,13 @@ class ContactModel(abc.ABC):
         return make_model(name, **options)
 
     # ---- parameters and the start
+
+    def reads(self) -> frozenset[str] | None:
+        """The `jaxdem.Params` fields this law reads: its outcomes depend on no other field
+        (`tests/test_contact_model.py` checks both directions for the built-in laws). The
+        command line refuses a material flag outside it (`--kappa-p` with JKR) and a fit of
+        such a parameter. None (the default): the law does not say, and nothing is refused."""
+        return None
 
     def check_params(self, params: Any) -> None:
         """Raise `ValueError` naming a parameter this law cannot take (concrete values only;

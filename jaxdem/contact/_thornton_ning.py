@@ -82,7 +82,7 @@ import numpy as np
 from .._params import HERTZ_TIME_FACTOR, Params, concrete, restitution_from_damping, show_value
 from ._dmt import _power
 from ._jkr import DETACHMENTS, U_END, jkr_overlap
-from ._model import ContactModel, register_model
+from ._model import ELASTIC_READS, ContactModel, register_model
 from ._thornton_ning_curves import (
     TNCoefficients,
     TNHistory,
@@ -146,6 +146,11 @@ class ThorntonNingModel(ContactModel):
     @property
     def name(self) -> str:
         return "thornton-ning"
+
+    def reads(self) -> frozenset[str]:
+        """The elastic constants, mass and damping, $w$ and the limiting pressure $p_y$
+        (`yield_strength`)."""
+        return ELASTIC_READS | {"surface_energy", "yield_strength"}
 
     @property
     def u_end(self) -> float:

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from .._params import Params, hertz_time
-from ._model import ContactModel, Scales, register_model
+from ._model import ELASTIC_READS, ContactModel, Scales, register_model
 from ._tomas_energy import (
     loading_escape_bound,
     loading_potential,
@@ -98,6 +98,14 @@ class TomasModel(ContactModel):
 
     def options(self) -> dict[str, str]:
         return {"yield_law": self.yield_law, "damping_overlap": self.damping_overlap}
+
+    def reads(self) -> frozenset[str]:
+        """The elastic constants, mass and damping; the jump-in adhesion $F_{h0}$ and its range
+        $|a_{F0}|$ (eq. 8); with yield, $p_f$, $\\kappa_p$, $\\kappa_A$ (eqs. 9–13)."""
+        law = {"adhesion_force", "separation"}
+        if self.plastic:
+            law |= {"yield_strength", "kappa_p", "kappa_a"}
+        return ELASTIC_READS | law
 
     @property
     def law_options(self) -> TomasOptions:

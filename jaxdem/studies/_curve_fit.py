@@ -185,11 +185,16 @@ def _fit_curve(config, names, params, v0, e_data, weights, steps, max_iter):
 
 
 def law_parameters(model, params) -> tuple[str, ...]:
-    """The fittable parameters that the law `model` (a `ContactModel`) reads: those whose
-    change changes its coefficients, $\\partial c/\\partial p \\ne 0$ at `params` (one
-    forward-mode derivative of `model.coefficients` each, no impact solved). A parameter
+    """The fittable parameters that the law `model` (a `ContactModel`) reads: those of
+    `model.reads()`; for a law that does not say, those whose change changes its
+    coefficients, $\\partial c/\\partial p \\ne 0$ at `params` (one forward-mode derivative of
+    `model.coefficients` each, no impact solved; this over-reports a parameter that enters a
+    coefficient the law then ignores). A parameter
     outside it (e.g. `surface_energy` for Tomas' laws, `adhesion_force` for JKR) cannot move
     the law's restitution."""
+    reads = model.reads()
+    if reads is not None:
+        return tuple(n for n in FITTABLE if n in reads)
     base = Params(*(jnp.asarray(x, dtype=float) for x in params))
     used = []
     for name in FITTABLE:
