@@ -96,9 +96,16 @@ def _located(dtype) -> float:
 
 
 def _diffeqsolve(y0, ctx, p, t1, event: bool):
+    return _solve_field(lambda t, y, args: _rhs(y, *args), y0, ctx, p, t1, event)
+
+
+def _solve_field(field, y0, ctx, p, t1, event: bool):
+    """`field` (diffrax's `(t, y, args)`, `args = (ctx, p)`) from `y0` (a pytree) to `t1`,
+    or to the first event of the phase's guards if `event` (for a `y0` of the state alone)."""
     import diffrax  # on first use: diffrax takes a third of a second to import
 
-    tol = _tolerance(y0.dtype)
+    dtype = jax.tree.leaves(y0)[0].dtype
+    tol = _tolerance(dtype)
     ev = None
     if event:
 
@@ -109,9 +116,9 @@ def _diffeqsolve(y0, ctx, p, t1, event: bool):
         # `_locate` bisects that step's dense output.
         ev = diffrax.Event(cond, direction=False)
     return diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, y, args: _rhs(y, *args)),
+        diffrax.ODETerm(field),
         diffrax.Tsit5(),
-        t0=jnp.zeros((), y0.dtype),
+        t0=jnp.zeros((), dtype),
         t1=t1,
         dt0=None,
         y0=y0,
@@ -167,10 +174,17 @@ def _phase_jvp(primals, tangents):
     y0, ctx, p, active = primals
     t, y, index, hit = _phase(y0, ctx, p, active)
 
-    def fixed(y0_, ctx_, p_):
-        return _diffeqsolve(y0_, ctx_, p_, t, event=False).ys[-1]
+    # The flow's tangent integrated as state beside it, so that the step control bounds its
+    # error too (differentiating the primal's Runge-Kutta steps missed the sensitivity that
+    # the Tsuji term's delta^(-3/4) concentrates at the contact's ends: d e/d alpha_d was 1e3
+    # off at 60 degrees, docs/model.md §9.4).
+    def field(t_, state, args):
+        y_, dy_ = state
+        return jax.jvp(lambda a, b, c: _rhs(a, b, c), (y_, ctx, p), (dy_, tangents[1], tangents[2]))
 
-    ys, dys = jax.jvp(fixed, primals[:3], tangents[:3])
+    (ys, dys) = jax.tree.map(
+        lambda x: x[-1], _solve_field(field, (y0, tangents[0]), ctx, p, t, event=False).ys
+    )
 
     def guard(y_, ctx_, p_):
         return _guards(y_, ctx_, p_)[index]
