@@ -326,42 +326,61 @@ LANES_D = np.array(
 
 @pytest.fixture(scope="module")
 def derivatives():
-    """Per lane, the Jacobian of (e_t, omega') w.r.t. (theta, mu), test 4's alumina at 3.9 m/s,
-    twice from one `jax.linearize` (one program): forward (the jvp along theta and along mu) and
-    reverse (its transpose, as `jax.grad`/`jax.vjp` use it, for the cotangents e_t and omega');
-    and central differences (the batch program). Each (lanes, output, input)."""
+    """Per lane, the Jacobian of (e_t, omega', e) w.r.t. (theta, mu, the set restitution), test
+    4's alumina at 3.9 m/s, twice from one `jax.linearize` (one program): forward (the jvp along
+    each input) and reverse (its transpose, as `jax.grad`/`jax.vjp` use it, for the cotangent
+    of each output); and central differences along theta and mu (the batch program). Each
+    (lanes, output, input)."""
     th, mu, e = (np.concatenate([c, np.full(LANES - len(c), c[-1])]) for c in LANES_D.T)
-    kw = wall("aluminium-oxide", 2.5e-3, restitution=e)
+    n = len(LANES_D)
+    material = wall("aluminium-oxide", 2.5e-3)
 
-    def f(th, mu):
-        o = oblique_impact(3.9, th, mu, **kw)
-        return o.tangential_restitution, o.angular_velocity
+    def f(th, mu, e):
+        o = oblique_impact(3.9, th, mu, restitution=e, **material)
+        return o.tangential_restitution, o.angular_velocity, o.normal_restitution
 
     @jax.jit
-    def jacobians(th, mu):
-        _, lin = jax.linearize(f, th, mu)
+    def jacobians(th, mu, e):
+        out, lin = jax.linearize(f, th, mu, e)
         one, zero = jnp.ones_like(th), jnp.zeros_like(th)
-        fwd = jnp.stack([jnp.stack(lin(one, zero)), jnp.stack(lin(zero, one))], -1)
-        transpose = jax.linear_transpose(lin, th, mu)
-        rev = jnp.stack([jnp.stack(transpose((one, zero))), jnp.stack(transpose((zero, one)))])
-        return fwd, rev  # (output, lanes, input), (output, input, lanes)
+        units = [(one, zero, zero), (zero, one, zero), (zero, zero, one)]
+        fwd = jnp.stack([jnp.stack(lin(*u)) for u in units], -1)
+        transpose = jax.linear_transpose(lin, th, mu, e)
+        rev = jnp.stack([jnp.stack(transpose(u)) for u in units])
+        # (output, lanes), (output, lanes, input), (output, input, lanes)
+        return jnp.stack(out), fwd, rev
 
-    fwd, rev = jacobians(jnp.asarray(th), jnp.asarray(mu))
+    # The last lane (padding) has a negative friction, which the traced checks cannot refuse:
+    # it must come out NaN, derivatives too, and leave the other lanes as they are.
+    out, fwd, rev = jacobians(jnp.asarray(th), jnp.asarray(mu).at[-1].set(-0.1), jnp.asarray(e))
     fwd, rev = np.moveaxis(np.asarray(fwd), 1, 0), np.moveaxis(np.asarray(rev), 2, 0)
     fd = []
     for dth, dmu in ((1e-4, 0.0), (0.0, 1e-6)):
-        hi, lo = np.asarray(f(th + dth, mu + dmu)), np.asarray(f(th - dth, mu - dmu))
+        hi = np.asarray(f(th[:n] + dth, mu[:n] + dmu, e[:n]))
+        lo = np.asarray(f(th[:n] - dth, mu[:n] - dmu, e[:n]))
         fd.append((hi - lo).T / (2 * (dth + dmu)))
-    n = len(LANES_D)
-    return fwd[:n], rev[:n], np.stack(fd, -1)[:n]
+    bad = (np.asarray(out)[:, -1], fwd[-1], rev[-1])
+    return fwd[:n], rev[:n], np.stack(fd, -1), bad
 
 
 def test_derivatives_against_central_differences(derivatives):
     """d(e_t, omega')/d(theta, mu), forward and reverse mode, against central differences; the
     reverse mode (the transpose of the derivative rule's Jacobian columns) equals the forward."""
-    fwd, rev, fd = derivatives
-    np.testing.assert_allclose(fwd, fd, rtol=1e-5)
+    fwd, rev, fd, _ = derivatives
+    np.testing.assert_allclose(fwd[:, :2, :2], fd[:, :2], rtol=1e-5)
     np.testing.assert_allclose(rev, fwd, rtol=1e-12, atol=0)
+
+
+def test_the_restitution_follows_the_set_one(derivatives):
+    """The normal restitution is the set one (Antypov & Elliott's exact inverse), so its
+    derivative along it is 1 and along theta and mu 0, both modes. The damping's sensitivity
+    concentrates at the contact's ends, where the Tsuji term's derivative is singular: the
+    chain's tangents, integrated beside the flow under its step control, resolve it (before,
+    differentiated along the primal's steps, it came out about 900)."""
+    fwd, rev, _, _ = derivatives
+    for jac in (fwd, rev):
+        np.testing.assert_allclose(jac[:, 2, 2], 1.0, rtol=1e-6)
+        np.testing.assert_allclose(jac[:, 2, :2], 0.0, atol=1e-6)
 
 
 def test_reverse_mode_gross_sliding_closed_form(derivatives):
@@ -371,7 +390,7 @@ def test_reverse_mode_gross_sliding_closed_form(derivatives):
     for e = 1 (to 1e-7: the solve's tolerance, 1e-10 on the state, carried through the located
     events); with Tsuji damping (e = 0.98) the friction impulse is mu int F_n+ dt, larger than
     mu m(1+e)V_n by the normal force's tensile tail (docs/model.md §9.2): 3.5e-5 to 4e-5 here."""
-    _, rev, _ = derivatives
+    _, rev, _, _ = derivatives
     d_mu, d_th = rev[:, 0, 1], rev[:, 1, 0]
     th, mu, e = LANES_D[1:].T
     rad = np.radians(th)
@@ -382,6 +401,14 @@ def test_reverse_mode_gross_sliding_closed_form(derivatives):
     for got, want in ((d_mu[5:], closed_mu[4:]), (d_th[5:], closed_th[4:])):
         excess = got / want - 1
         assert np.all((excess > 0) & (excess < 5e-5)), excess
+
+
+def test_an_input_out_of_range_under_jit_is_nan(derivatives):
+    """Under `jit` the checks see no values: a lane with a negative friction comes out NaN, and
+    so do its derivatives in both modes (the head-on `impact`'s `input` mark), never a plausible
+    number (it gave e_t = 1.35 and 28 % more kinetic energy than it started with)."""
+    out, fwd, rev = derivatives[3]
+    assert np.all(np.isnan(out)) and np.all(np.isnan(fwd)) and np.all(np.isnan(rev))
 
 
 def test_refusals():

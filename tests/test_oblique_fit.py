@@ -276,7 +276,7 @@ REFUSED = [
     (GOOD, ["--tangential-stiffness-ratio", "0"], "--tangential-stiffness-ratio"),
     (GOOD, ["--angle", "30"], "--angle"),
     (GOOD, ["--friction", "0"], "--friction"),
-    (GOOD, ["--adhesion-force", "-1e-7"], "adhesive"),
+    (GOOD, ["--adhesion-force", "-1e-7"], "--adhesion-force"),
     (GOOD, ["--model", "dmt", "--surface-energy", "0.1", "--restitution", "0.9"], "adhesive"),
     (GOOD, ["--model", "elastic-plastic"], "plastic"),
     (GOOD, ["--plot", "x.png"], "--plot"),
@@ -289,7 +289,11 @@ def test_command_line_refusals(tmp_path, capsys, no_work, text, extra, named):
     """Bad input: one line naming the column or flag, exit status 2, before any solve."""
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    assert main(["fit", str(path), *FLAGS, *extra]) == 2
+    flags = FLAGS
+    if "--model" in extra:  # F_h0 = 0 is the elastic law's; another law does not read it
+        i = FLAGS.index("--adhesion-force")
+        flags = FLAGS[:i] + FLAGS[i + 2 :]
+    assert main(["fit", str(path), *flags, *extra]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and named in err, err
 

@@ -10,6 +10,8 @@ the sign conventions and every decision.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 from typing import Any, NamedTuple
 
@@ -92,8 +94,73 @@ class ObliqueOutcome(NamedTuple):
     n_phases: Array
 
 
+#: The range conditions of the traced inputs of the oblique impact being set up (`_checks`).
+_TRACED: contextvars.ContextVar[list | None] = contextvars.ContextVar("_TRACED", default=None)
+
+
 def _check(name: str, x: Any, test: Any, allowed: str) -> None:
+    """Refuse a concrete `x` that is not finite or not `test` (`ValueError` naming it); a traced
+    one's condition is kept for `_marked` (finite and `test`)."""
     check_value(name, x, test, allowed)
+    traced = _TRACED.get()
+    if traced is not None and isinstance(x, jax.core.Tracer):
+        traced.append(jnp.isfinite(x) & test(x))
+
+
+@contextlib.contextmanager
+def _checks():
+    """Collect the range conditions of traced inputs (`_check`), once per impact set up
+    (`oblique_impact` opens it for `oblique_impact_components`, which then uses it)."""
+    if _TRACED.get() is not None:
+        yield _TRACED.get()
+        return
+    token = _TRACED.set([])
+    try:
+        yield _TRACED.get()
+    finally:
+        _TRACED.reset(token)
+
+
+def _in_range(conditions: list) -> Array | None:
+    """Where every traced input is in range (None: no traced input)."""
+    if not conditions:
+        return None
+    shape = jnp.broadcast_shapes(*(jnp.shape(c) for c in conditions))
+    return jnp.all(jnp.stack([jnp.broadcast_to(c, shape) for c in conditions]), axis=0)
+
+
+def _harmless(ok: Array, p: ObliqueCoefficients) -> ObliqueCoefficients:
+    """The lanes with an input out of range (`ok` False) solve a plain elastic impact instead,
+    head-on and without friction (a JKR lane keeps a finite adhesion), so that they neither
+    fail nor hold up the batch; `_marked` then makes their outcome NaN."""
+    jkr = p.law == 2
+    safe = p._replace(
+        kappa=1.0, eta=0.0, mu=0.0, j=0.4, xt=0.0, dref=1.0, u0=0.0, w0=0.0, tail=0.0,
+        adhesion=jnp.where(jkr, 1.0, 0.0), lam=jnp.where(jkr, 0.1, 1.0),
+    )  # fmt: skip
+    return ObliqueCoefficients(
+        *(jnp.where(ok, x, jnp.asarray(s, x.dtype)) for x, s in zip(p, safe, strict=True))
+    )
+
+
+def _marked(ok: Array | None, out: ObliqueOutcome, inputs: list) -> ObliqueOutcome:
+    """An outcome whose traced inputs were out of range (`ok` False, under `jit` or `vmap`, where
+    the checks see no values): every float NaN and `converged` False, its derivatives NaN too
+    (the head-on `jaxdem.impact`'s `input` mark), never a plausible number."""
+    if ok is None:
+        return out
+    traced = [jnp.asarray(x, float) for x in inputs if isinstance(x, jax.core.Tracer)]
+    # NaN in the lanes out of range, with NaN derivatives there (the inner `where` keeps NaN * 0
+    # off the lanes in range).
+    taint = jnp.where(ok, 0.0, jnp.nan * jnp.where(ok, 0.0, sum(traced)))
+
+    def mark(x):
+        if jnp.issubdtype(x.dtype, jnp.floating):
+            return jnp.where(ok, x, jnp.nan) + taint
+        return jnp.where(ok, x, False) if x.dtype == bool else x
+
+    out = ObliqueOutcome(*(mark(x) for x in out))
+    return out._replace(converged=out.converged & ok)
 
 
 #: The `model` names `oblique_impact` takes (the head-on `jaxdem.impact` names: `"elastic"` is
@@ -217,65 +284,77 @@ def oblique_impact_components(
     columns of the perturbed coefficients, transposed for reverse mode, docs/model.md §9.4,
     §9.11);
     concrete inputs are validated (`ValueError` naming the parameter)."""
-    check_oblique_solver(solver, steps_per_contact)
-    law = tangential_law(tangential)
-    normal_law = _normal_law(model, surface_energy, restitution)
-    u_end = _break_point(normal_law, detachment)
-    w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
-    nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
-    _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
-    _check("tangential_velocity", tangential_velocity, lambda v: np.isfinite(v), "finite (m/s)")
-    _check("friction", friction, lambda m: m >= 0, ">= 0")
-    _check("omega0", omega0, lambda w: np.isfinite(w), "finite (rad/s)")
-    _check("stiffness_ratio", stiffness_ratio, lambda s: s > 0, "> 0 (k_t = s 8G*a)")
-    _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
-                    inertia_factor)  # fmt: skip
-    alpha = _damping(restitution, alpha_d)
-    vn_in = jnp.asarray(normal_velocity, dtype=float)
-    r = jnp.asarray(radius, dtype=float)
-    mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
-    # The van der Waals tail, crossed in closed form: V_n from here on is the speed at contact.
-    depth = _tail_depth(model, separation, cutoff, w, r)
-    vn = vn_in if depth is None else jnp.sqrt(vn_in**2 + 2.0 * depth / mass)
-    e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
-    g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
-    k = (4.0 / 3.0) * e_star * jnp.sqrt(r)
-    d_star = (1.25 * mass * vn**2 / k) ** 0.4
-    mindlin, rl, ru = law.coefficients()
-    a_ref = law.reference_radius
-    dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
-    dtype = jnp.result_type(vn, d_star, w)
-    energy = mass * vn**2
-    adhesion = {0: 0.0 * w, 1: 2.0, 2: 4.0}[normal_law] * math.pi * w * r * d_star / energy
-    # JKR's length D = (2 pi w / E*)^(2/3) R^(1/3) over delta*; 1 for the other laws.
-    lam = jnp.ones_like(d_star)
-    if normal_law == 2:
-        lam = (2.0 * math.pi * w / e_star) ** (2.0 / 3.0) * r ** (1.0 / 3.0) / d_star
-    p = ObliqueCoefficients(
-        *(
-            jnp.asarray(x, dtype)
-            for x in (
-                7.5 * jnp.asarray(stiffness_ratio) * g_star / e_star,
-                alpha * math.sqrt(1.25),
-                friction,
-                inertia_factor,
-                law.damping,
-                mindlin,
-                rl,
-                ru,
-                dref,
-                _ratio(tangential_velocity, vn),
-                _ratio(omega0, vn, times=r),
-                normal_law,
-                adhesion,
-                lam,
-                u_end,
-                jnp.zeros_like(d_star) if depth is None else depth / energy,
+    with _checks() as conditions:
+        check_oblique_solver(solver, steps_per_contact)
+        law = tangential_law(tangential)
+        normal_law = _normal_law(model, surface_energy, restitution)
+        u_end = _break_point(normal_law, detachment)
+        w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
+        nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
+        _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
+        _check(
+            "tangential_velocity", tangential_velocity, lambda v: v == v, "finite (m/s)"
+        )
+        _check("friction", friction, lambda m: m >= 0, ">= 0")
+        _check("omega0", omega0, lambda w: w == w, "finite (rad/s)")
+        _check("stiffness_ratio", stiffness_ratio, lambda s: s > 0, "> 0 (k_t = s 8G*a)")
+        _check_material(radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus, nu2,
+                        inertia_factor)  # fmt: skip
+        alpha = _damping(restitution, alpha_d)
+        vn_in = jnp.asarray(normal_velocity, dtype=float)
+        r = jnp.asarray(radius, dtype=float)
+        mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
+        # The van der Waals tail, crossed in closed form: V_n from here on is the speed at contact.
+        depth = _tail_depth(model, separation, cutoff, w, r)
+        vn = vn_in if depth is None else jnp.sqrt(vn_in**2 + 2.0 * depth / mass)
+        e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
+        g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
+        k = (4.0 / 3.0) * e_star * jnp.sqrt(r)
+        d_star = (1.25 * mass * vn**2 / k) ** 0.4
+        mindlin, rl, ru = law.coefficients()
+        a_ref = law.reference_radius
+        dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
+        dtype = jnp.result_type(vn, d_star, w)
+        energy = mass * vn**2
+        adhesion = {0: 0.0 * w, 1: 2.0, 2: 4.0}[normal_law] * math.pi * w * r * d_star / energy
+        # JKR's length D = (2 pi w / E*)^(2/3) R^(1/3) over delta*; 1 for the other laws.
+        lam = jnp.ones_like(d_star)
+        if normal_law == 2:
+            lam = (2.0 * math.pi * w / e_star) ** (2.0 / 3.0) * r ** (1.0 / 3.0) / d_star
+        p = ObliqueCoefficients(
+            *(
+                jnp.asarray(x, dtype)
+                for x in (
+                    7.5 * jnp.asarray(stiffness_ratio) * g_star / e_star,
+                    alpha * math.sqrt(1.25),
+                    friction,
+                    inertia_factor,
+                    law.damping,
+                    mindlin,
+                    rl,
+                    ru,
+                    dref,
+                    _ratio(tangential_velocity, vn),
+                    _ratio(omega0, vn, times=r),
+                    normal_law,
+                    adhesion,
+                    lam,
+                    u_end,
+                    jnp.zeros_like(d_star) if depth is None else depth / energy,
+                )
             )
         )
-    )
-    end = solve_oblique(p) if solver == "diffrax" else solve_oblique_gear(p, steps_per_contact)
-    return _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
+        if target_youngs_modulus is not None and isinstance(target_youngs_modulus, jax.core.Tracer):
+            conditions.append(target_youngs_modulus > 0)  # (inf: rigid)
+        ok = _in_range(conditions)
+        q = p if ok is None else _harmless(ok, p)
+        end = solve_oblique(q) if solver == "diffrax" else solve_oblique_gear(q, steps_per_contact)
+        out = _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
+        inputs = [normal_velocity, tangential_velocity, friction, omega0, restitution, alpha_d,
+                  radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus,
+                  target_poisson_ratio, inertia_factor, surface_energy, stiffness_ratio,
+                  separation, cutoff]  # fmt: skip
+        return _marked(ok, out, inputs)
 
 
 def _tail_depth(model: str, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
@@ -379,8 +458,9 @@ def oblique_impact(
     r"""Oblique impact at `speed` $|V|$ (m/s) of the centre and incidence `angle` $\theta$ from the
     normal (degrees, $0 \le \theta < 90$): $V_n = |V|\cos\theta$, $V_t = |V|\sin\theta$.
     The other arguments as `oblique_impact_components`."""
-    _check("speed", speed, lambda v: v > 0, "> 0 m/s")
-    _check("angle", angle, lambda a: (a >= 0) & (a < 90), "in [0, 90) degrees from the normal")
-    theta = jnp.radians(jnp.asarray(angle, dtype=float))
-    s = jnp.asarray(speed, dtype=float)
-    return oblique_impact_components(s * jnp.cos(theta), s * jnp.sin(theta), friction, **kwargs)
+    with _checks():
+        _check("speed", speed, lambda v: v > 0, "> 0 m/s")
+        _check("angle", angle, lambda a: (a >= 0) & (a < 90), "in [0, 90) degrees from the normal")
+        theta = jnp.radians(jnp.asarray(angle, dtype=float))
+        s = jnp.asarray(speed, dtype=float)
+        return oblique_impact_components(s * jnp.cos(theta), s * jnp.sin(theta), friction, **kwargs)
