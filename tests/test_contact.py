@@ -330,3 +330,44 @@ def test_loading_escape_bound_holds_along_the_path(log_r, log_pf, alpha, start, 
     g_max = max(np_turning_energy(x, c) for x in path)
     bound = float(_BOUND(jnp.asarray(h0), jnp.asarray(v0), law, EP))
     assert g_max <= bound + 1e-7 * (well + 0.5 * m * v0**2), (g_max, bound)
+
+
+_DAMPED_REACH = jax.jit(contact.damped_reach, static_argnums=3)
+
+
+@pytest.mark.parametrize("alpha", [0.2, 1.0, 5.0, 40.0])
+def test_damped_reach_bounds_the_turning_point(alpha):
+    """From a loading state (h, hdot > 0), the particle turns (or creeps, if it never turns)
+    no deeper than `damped_reach(h, hdot)`: scipy integrates m h'' = -(F_load + Tsuji) (the
+    numpy law of helpers.py) to the turn, on limestone at 0.1 um and the preset's p_f, from
+    0.5 and 5 h_Y, at 1e-3 to 10 times the well's speed. Strongly
+    damped ($\\alpha_d = 40$), the bound is within 10 % of a turn (where the energy bound,
+    `reachable_overlap`, ignores the damping: that is its point)."""
+    from scipy.integrate import solve_ivp
+
+    p = jaxdem.limestone(r_eff=1e-7, alpha_d=alpha)
+    c = si_constants(p)
+    law = jaxdem.contact_law(p)
+    m, k, h_y = c["m"], c["K"], c["h_y"]
+    well = abs(c["f_h0"]) * abs(c["a"])
+    damping = alpha * math.sqrt(m * k)
+
+    def rhs(t, y):
+        h, v = y
+        return [v, -(np_loading_force(h, c) + damping * max(h, 0.0) ** 0.25 * v) / m]
+
+    turn = lambda t, y: y[1]  # noqa: E731
+    turn.terminal, turn.direction = True, -1
+    for start in (0.5, 5.0):  # (from h = 0 the Tsuji term's h^(-3/4) stalls scipy's steps)
+        for speed in (1e-3, 1e-1, 10.0):
+            h0, v0 = start * h_y, speed * math.sqrt(well / m)
+            t_scale = (m / k) ** 0.4 * v0**-0.2
+            sol = solve_ivp(
+                rhs, (0, 200 * t_scale), [h0, v0], events=turn, rtol=1e-10, atol=1e-30,
+                method="LSODA",
+            )  # fmt: skip
+            deepest = float(np.max(sol.y[0]))  # (a creeping particle: as deep as it got)
+            bound = float(_DAMPED_REACH(jnp.asarray(h0), jnp.asarray(v0), law, EP))
+            assert deepest <= bound * (1 + 1e-7), (start, speed, deepest, bound)
+            if alpha >= 40 and len(sol.t_events[0]):
+                assert bound <= 1.1 * deepest, (start, speed, bound, deepest)

@@ -36,6 +36,7 @@ from ._tangential import tangential_force_rate as tangential_force_rate
 from ._tangential import tangential_law as tangential_law
 from ._thornton_ning import ThorntonNingModel as ThorntonNingModel
 from ._tomas import TomasModel as TomasModel
+from ._tomas_energy import damped_reach as damped_reach
 from ._tomas_energy import inward_well as inward_well
 from ._tomas_energy import loading_escape_bound as loading_escape_bound
 from ._tomas_energy import loading_potential as loading_potential

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 from .._params import Params, hertz_time
 from ._model import ELASTIC_READS, ContactModel, Scales, register_model
 from ._tomas_energy import (
+    damped_reach,
     loading_escape_bound,
     loading_potential,
     potential_energy,
@@ -331,10 +332,14 @@ class TomasModel(ContactModel):
 
     def extent(self, phase, s, v, memory: ContactHistory, law: ContactLaw, stuck):
         """The largest overlap. Stuck before its turning point, the impact has not reached it
-        yet: the energy bound on it (`jaxdem.contact.reachable_overlap`, docs/model.md §3)."""
+        yet: a bound on it, the smaller of the energy bound (`jaxdem.contact.reachable_overlap`)
+        and the damping bound (`jaxdem.contact.damped_reach`; docs/model.md §3)."""
         h = s + memory.h_a
         loading = (phase == LOADING) | (phase == YIELDING)
-        reachable = reachable_overlap(h, v, law, self.law_options)
+        reachable = jnp.minimum(
+            reachable_overlap(h, v, law, self.law_options),
+            damped_reach(h, v, law, self.law_options),
+        )
         return jnp.where(stuck & loading, reachable, jnp.maximum(memory.h_u, h))
 
     def detachment_overlap(self, memory: ContactHistory):

@@ -206,8 +206,8 @@ def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, options: TomasOpti
     r"""The largest overlap (same units as `h`) that a particle loading at $(h, \dot h)$ can
     reach on the first-loading curve: the root $x \ge \max(h, h^*)$ of
     $U_{load}(x) = \tfrac12 m\dot h^2 + U_{load}(h)$, $h^*$ the last zero of $F_{load}$. Damping
-    only lowers it, so it bounds the turning point from above; it is the `max_overlap` of an
-    impact found stuck before it turned (`jaxdem.Outcome`).
+    only lowers it, so it bounds the turning point from above; with `damped_reach` it gives the
+    `max_overlap` of an impact found stuck before it turned (`jaxdem.Outcome`).
 
     $U_{load}$ increases beyond $h^*$, so the root is bracketed by doubling and bisected (64
     steps of each, finite for every input); one Newton step from the bracket's upper end gives
@@ -237,6 +237,32 @@ def reachable_overlap(h: Array, hdot: Array, law: ContactLaw, options: TomasOpti
     force = law.adhesion_force + loading_spring(top, law, options)
     step = (loading_potential(top, law, options) - energy) / _safe_nonzero(force)
     return jnp.where(force > 0, top - step, top)
+
+
+def damped_reach(h: Array, hdot: Array, law: ContactLaw, options: TomasOptions) -> Array:
+    r"""A bound on the turning point of a particle loading at $(h, \dot h)$ from the damping
+    alone (same units as `h`; +inf without damping). While loading, eq. 7's damping is
+    $\alpha_d(m^{eff}K)^{1/2}h^{1/4}\dot h$ (on $h$ for both `damping_overlap` options), so
+    $\Phi = \dot h + \beta h^{5/4}$, $\beta = \tfrac45\alpha_d(K/m^{eff})^{1/2}$, has
+    $\dot\Phi = -F_{load}/m^{eff} \le 0$ beyond $h^*$, the last zero of $F_{load}$; the turn
+    ($\dot h = 0$) therefore lies below $(h_*^{5/4} + \dot h_*/\beta)^{4/5}$ at
+    $h_* = \max(h, h^*)$, with $\dot h_*$ the speed there: at most $\dot h$ from beyond $h^*$,
+    at most $(2(E - U_{load}(h^*))/m^{eff})^{1/2}$ from before it (damping only takes energy).
+    Far tighter than the energy bound for a strongly damped contact that creeps in
+    (`reachable_overlap`); the two are combined in `TomasModel.extent`."""
+    zero = _last_force_zero(law, options)
+    beyond = h >= zero
+    energy = 0.5 * law.mass * hdot**2 + loading_potential(h, law, options)
+    room = 2.0 * (energy - loading_potential(zero, law, options)) / law.mass
+    # (the inner `where`s: finite derivatives at the square root's and the power's zero)
+    speed = jnp.where(
+        beyond, jnp.abs(hdot), jnp.where(room > 0, jnp.sqrt(jnp.where(room > 0, room, 1.0)), 0.0)
+    )
+    h_star = jnp.maximum(h, zero)
+    damped = law.alpha_d > 0
+    beta = 0.8 * jnp.where(damped, law.alpha_d, 1.0) * jnp.sqrt(law.stiffness / law.mass)
+    reach = (_positive_power(h_star, 1.25) + speed / beta) ** 0.8
+    return jnp.where(damped, reach, jnp.inf)
 
 
 def _last_force_zero(law: ContactLaw, options: TomasOptions) -> Array:

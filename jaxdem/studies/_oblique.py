@@ -292,9 +292,7 @@ def oblique_impact_components(
         w = jnp.asarray(0.0 if surface_energy is None else surface_energy, dtype=float)
         nu2 = poisson_ratio if target_poisson_ratio is None else target_poisson_ratio
         _check("normal_velocity", normal_velocity, lambda v: v > 0, "> 0 m/s")
-        _check(
-            "tangential_velocity", tangential_velocity, lambda v: v == v, "finite (m/s)"
-        )
+        _check("tangential_velocity", tangential_velocity, lambda v: v == v, "finite (m/s)")
         _check("friction", friction, lambda m: m >= 0, ">= 0")
         _check("omega0", omega0, lambda w: w == w, "finite (rad/s)")
         _check("stiffness_ratio", stiffness_ratio, lambda s: s > 0, "> 0 (k_t = s 8G*a)")

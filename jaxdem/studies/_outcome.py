@@ -76,7 +76,8 @@ class Outcome(NamedTuple):
     - `stuck`: bool, `status == STUCK`.
     - `restitution` $e = -\dot h_{out}/v_0$ if detached, 0 if stuck, NaN if undecided.
     - `max_overlap` $h_{max}$ (m): the largest overlap; for an impact found stuck before its
-      turning point, the largest it can still reach (`jaxdem.contact.reachable_overlap`).
+      turning point, a bound on the largest it can still reach (`ContactModel.extent`: for
+      Tomas' laws the smaller of `jaxdem.contact.reachable_overlap` and `damped_reach`).
     - `detachment_overlap` $h_A$ (m); `yielded` (bool).
     - `contact_time` (s): total time with the surfaces touching ($h > h_A$).
     - `energy_damping` (J): $\int F_{diss}\dot h\,dt$, the work of Tsuji damping.
