@@ -255,6 +255,7 @@ REFUSED = [
     (["--friction", "0.3", "--yield-law", "printed"], "--yield-law"),
     (["--friction", "0.3", "--damping-overlap", "total"], "--damping-overlap"),
     (["--friction", "0.3", "--target-poisson-ratio", "0.1"], "--target-poisson-ratio"),
+    (["--friction", "0.3", "--separation", "1e-9"], "--separation"),
 ]
 
 

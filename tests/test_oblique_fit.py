@@ -334,3 +334,15 @@ def test_python_refusals(change, named):
     kwargs = {"angle_deg": angles, "e_t": e_t, "speed": SPEED, **AL2O3, **change}
     with pytest.raises(ValueError, match=named):
         fit_friction(**kwargs)
+
+
+def test_command_line_refuses_data_the_law_captures(tmp_path, capsys):
+    """An adhesive law that captures an impact of the data leaves it no e_t: refused before the
+    fit, naming the angles (it gave NaN standard errors, and a JSON error, after the fit)."""
+    path = tmp_path / "slow.csv"
+    path.write_text("angle,e_t\n45,0.7\n55,0.7\n65,0.7\n75,0.7\n85,0.7\n")
+    flags = [f for f in FLAGS if f not in ("--adhesion-force", "0")][:-1] + ["0.01"]
+    argv = ["fit", str(path), *flags, "--model", "jkr", "--surface-energy", "5", "--alpha-d", "0.1"]
+    assert main([*argv, "--json"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "captures the impact at 75, 85 deg" in err, err

@@ -229,6 +229,11 @@ def _check_flags(args: argparse.Namespace) -> None:
             rigid and args.target_poisson_ratio is not None,
             "a rigid target (--target-youngs-modulus inf) has no Poisson ratio that enters",
         ),
+        "--separation": (
+            (args.model or "elastic") == "elastic" and args.separation is not None,
+            "its elastic law is Hertz-Tsuji, without the jump-in range (DMT's van der Waals "
+            "tail takes it: --model dmt --vdw-tail)",
+        ),
     }
     for flag, (given, why) in not_taken.items():
         if given:

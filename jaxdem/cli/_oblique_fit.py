@@ -135,9 +135,32 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
     from ..studies import fit_friction
 
     pair_note(args.command, params)
+    if kwargs.get("model", "elastic") != "elastic":  # an adhesive law may capture
+        _check_rebounds(args, a, start, kwargs)
     fit = fit_friction(a, e, speed=args.v0, start=start, sigma=sig, fit=names, **kwargs)
     _report(args, fit, a, e, kwargs, settings, params)
     return 0 if fit.converged else 1
+
+
+def _check_rebounds(args, angles, start, kwargs: dict) -> None:
+    """Refuse data with an impact that the adhesive law captures: it has no rebound, so no e_t
+    to fit (one batch solve, before the fit; the capture depends on the normal speed alone,
+    docs/model.md §9.10, so not on the friction it is solved at)."""
+    import numpy as np
+
+    from ..studies import oblique_impact
+    from ._common import UserError
+
+    mu = 0.3 if start is None else start
+    out = oblique_impact(args.v0, np.asarray(angles), mu, **kwargs)
+    captured = np.asarray(angles)[np.asarray(out.stuck)]
+    if captured.size:
+        listed = ", ".join(f"{x:g}" for x in captured[:5]) + (", ..." if captured.size > 5 else "")
+        raise UserError(
+            f"{args.data}: the {kwargs['model']} law captures the impact at {listed} deg (at "
+            f"--v0 {args.v0:g} m/s): no rebound, so no e_t to fit; give data of impacts that "
+            "rebound"
+        )
 
 
 def _report(args, fit, a, e, kwargs: dict, settings: dict, params) -> None:
@@ -152,7 +175,7 @@ def _report(args, fit, a, e, kwargs: dict, settings: dict, params) -> None:
             {
                 "fit": "oblique",
                 "parameters": {
-                    n: {"value": float(v), "std": float(sd)}
+                    n: {"value": json_number(v), "std": json_number(sd)}
                     for n, v, sd in zip(fit.names, fit.values, fit.std, strict=True)
                 },
                 "v0": args.v0,
