@@ -98,13 +98,16 @@ class ObliqueOutcome(NamedTuple):
 _TRACED: contextvars.ContextVar[list | None] = contextvars.ContextVar("_TRACED", default=None)
 
 
-def _check(name: str, x: Any, test: Any, allowed: str) -> None:
+def _check(name: str, x: Any, test: Any, allowed: str, finite: bool = True) -> None:
     """Refuse a concrete `x` that is not finite or not `test` (`ValueError` naming it); a traced
-    one's condition is kept for `_marked` (finite and `test`)."""
-    check_value(name, x, test, allowed)
+    one's condition (finite, unless not `finite`, and `test`) is kept for `_marked`, with it."""
     traced = _TRACED.get()
-    if traced is not None and isinstance(x, jax.core.Tracer):
-        traced.append(jnp.isfinite(x) & test(x))
+    if isinstance(x, jax.core.Tracer):
+        if traced is not None:
+            traced.append((test(x) & (jnp.isfinite(x) if finite else ~jnp.isnan(x)), x))
+        return
+    if finite:
+        check_value(name, x, test, allowed)
 
 
 @contextlib.contextmanager
@@ -125,6 +128,7 @@ def _in_range(conditions: list) -> Array | None:
     """Where every traced input is in range (None: no traced input)."""
     if not conditions:
         return None
+    conditions = [c for c, _ in conditions]
     shape = jnp.broadcast_shapes(*(jnp.shape(c) for c in conditions))
     return jnp.all(jnp.stack([jnp.broadcast_to(c, shape) for c in conditions]), axis=0)
 
@@ -143,13 +147,13 @@ def _harmless(ok: Array, p: ObliqueCoefficients) -> ObliqueCoefficients:
     )
 
 
-def _marked(ok: Array | None, out: ObliqueOutcome, inputs: list) -> ObliqueOutcome:
+def _marked(ok: Array | None, out: ObliqueOutcome, conditions: list) -> ObliqueOutcome:
     """An outcome whose traced inputs were out of range (`ok` False, under `jit` or `vmap`, where
     the checks see no values): every float NaN and `converged` False, its derivatives NaN too
     (the head-on `jaxdem.impact`'s `input` mark), never a plausible number."""
     if ok is None:
         return out
-    traced = [jnp.asarray(x, float) for x in inputs if isinstance(x, jax.core.Tracer)]
+    traced = [jnp.asarray(x, float) for _, x in conditions]
     # NaN in the lanes out of range, with NaN derivatives there (the inner `where` keeps NaN * 0
     # off the lanes in range).
     taint = jnp.where(ok, 0.0, jnp.nan * jnp.where(ok, 0.0, sum(traced)))
@@ -222,6 +226,7 @@ def _check_material(radius, density, youngs_modulus, poisson_ratio, target_e, ta
     v = np.asarray(target_e, dtype=float) if not isinstance(target_e, jax.core.Tracer) else None
     if v is not None and not np.all(v > 0):  # inf (rigid) allowed
         raise ValueError(f"target_youngs_modulus must be > 0 Pa (inf: rigid), got {v}")
+    _check("target_youngs_modulus", target_e, lambda e: e > 0, "> 0 Pa", finite=False)
     _check("target_poisson_ratio", target_nu, lambda n: (n >= 0) & (n < 0.5), "in [0, 0.5)")
     _check("inertia_factor", j, lambda x: x > 0, "> 0 (0.4: solid sphere)")
 
@@ -302,8 +307,7 @@ def oblique_impact_components(
         vn_in = jnp.asarray(normal_velocity, dtype=float)
         r = jnp.asarray(radius, dtype=float)
         mass = (4.0 / 3.0) * math.pi * jnp.asarray(density) * r**3
-        # The van der Waals tail, crossed in closed form: V_n from here on is the speed at contact.
-        depth = _tail_depth(model, separation, cutoff, w, r)
+        depth = _tail_depth(model, separation, cutoff, w, r)  # V_n: then the speed at contact
         vn = vn_in if depth is None else jnp.sqrt(vn_in**2 + 2.0 * depth / mass)
         e_star = normal_effective_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
         g_star = effective_shear_modulus(youngs_modulus, poisson_ratio, target_youngs_modulus, nu2)
@@ -342,17 +346,11 @@ def oblique_impact_components(
                 )
             )
         )
-        if target_youngs_modulus is not None and isinstance(target_youngs_modulus, jax.core.Tracer):
-            conditions.append(target_youngs_modulus > 0)  # (inf: rigid)
         ok = _in_range(conditions)
         q = p if ok is None else _harmless(ok, p)
         end = solve_oblique(q) if solver == "diffrax" else solve_oblique_gear(q, steps_per_contact)
         out = _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
-        inputs = [normal_velocity, tangential_velocity, friction, omega0, restitution, alpha_d,
-                  radius, density, youngs_modulus, poisson_ratio, target_youngs_modulus,
-                  target_poisson_ratio, inertia_factor, surface_energy, stiffness_ratio,
-                  separation, cutoff]  # fmt: skip
-        return _marked(ok, out, inputs)
+        return _marked(ok, out, conditions)
 
 
 def _tail_depth(model: str, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
