@@ -146,6 +146,15 @@ SLOW = {
     # in the inputs are the default run's (test_transforms: vmap of the v_cs, forward and reverse
     # derivatives; test_sweep); its one optax step (smoke mode) is its own
     "test_notebook_runs[infer_constants.ipynb]",
+    # their own: the five laws' declarations of the parameters they read (a 16-lane program of
+    # each law), and the angle,e_t fit's refusal of data an adhesive law captures
+    *(
+        f"test_a_law_reads_exactly_the_parameters_it_declares[{law}]"
+        for law in ("elastic", "elastic-plastic", "jkr", "dmt", "thornton-ning")
+    ),
+    "test_command_line_refuses_data_the_law_captures",
+    # JKR's force criterion at normal incidence: its displacement criterion is the default run's
+    "test_normal_incidence_is_the_head_on_impact[jkr-force]",
 }
 
 

@@ -175,11 +175,7 @@ def _moved(params, name):
     return params._replace(**{name: 0.9 * x if x != 0 else small[name]})
 
 
-@pytest.mark.parametrize(
-    "name",
-    # (the other laws' programs in the slow tier, for the suite's time)
-    [n if n == "elastic-plastic" else pytest.param(n, marks=pytest.mark.slow) for n in READS_CASES],
-)
+@pytest.mark.parametrize("name", READS_CASES)
 def test_a_law_reads_exactly_the_parameters_it_declares(name):
     """`ContactModel.reads` is the truth: moving a field outside it changes no outcome (to
     rounding), moving one inside it changes the outcome of a detaching impact. The command line
