@@ -408,6 +408,22 @@ def test_a_unit_without_a_number_is_refused(capsys, no_work):
     assert np.isfinite(to_si("-2 um", "m"))
 
 
+def test_an_angular_velocity_needs_its_angle(capsys, no_work):
+    """pint counts a radian as 1, so `10 Hz` would pass for 10 rad/s where 10 turns a second
+    are 2*pi*10 rad/s: a frequency is refused for a spin, a unit with its angle is converted."""
+    from jaxdem.io._units import to_si
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["impact", "--v0", "1", "--angle", "30", "--omega0", "10 Hz"])
+    assert exit_.value.code == 2
+    assert "'10 Hz' has no angle unit" in capsys.readouterr().err
+    assert to_si("600 rpm", "rad/s") == pytest.approx(20 * np.pi, rel=1e-15)
+    assert to_si("360 deg/s", "rad/s") == pytest.approx(2 * np.pi, rel=1e-15)
+    assert to_si("1 rad", "deg") == pytest.approx(180 / np.pi, rel=1e-15)
+    with pytest.raises(ValueError, match="has an angle unit"):
+        to_si("30 deg", "-")
+
+
 #: Flags that would change nothing on the path they are given to, or that another flag
 #: overrides: refused before any work, naming the flag, where they were silently ignored.
 IGNORED = [

@@ -422,8 +422,12 @@ def test_refusals():
         oblique_impact(1.0, 30.0, 0.3, restitution=1.5, **kw)
     with pytest.raises(ValueError, match="speed"):
         oblique_impact(0.0, 30.0, 0.3, **kw)
+    with pytest.raises(ValueError, match="kinetic energy m V_n\\^2 of normal_velocity"):
+        oblique_impact(1e-150, 30.0, 0.3, **kw)  # m V_n^2 ~ 1e-305 J: the energies underflow
     with pytest.raises(ValueError, match="tangential law"):
         TangentialLaw(name="coulomb")
+    with pytest.raises(ValueError, match="reference_radius is a parameter of 'linear-history'"):
+        TangentialLaw(reference_radius=1e-4)  # the Mindlin laws follow a, not a_ref
     with pytest.raises(ValueError, match="not both"):
         oblique_impact(1.0, 30.0, 0.3, restitution=0.9, alpha_d=0.1, **kw)
 

@@ -59,6 +59,11 @@ class TangentialLaw:
         r = self.reference_radius
         if r is not None and not (math.isfinite(r) and r > 0):
             raise ValueError(f"reference_radius must be > 0 m, got {r!r}")
+        if r is not None and self.name != "linear-history":
+            raise ValueError(
+                f"reference_radius is a parameter of 'linear-history' only: {self.name!r} "
+                "follows the contact radius a itself (k_t = 8 G* a)"
+            )
 
     def coefficients(self) -> tuple[float, float, float]:
         r"""(`mindlin`, `rescale_loading`, `rescale_unloading`): 1 where $k_t$ follows $a$, and

@@ -3,7 +3,9 @@ r"""Quantities with units, for the command line and material files: `"2 m/min"` 
 Parsed with pint (the `[io]` extra, imported only when a value carries a unit); plain numbers
 are SI and need no pint. A quantity of the wrong dimension is refused with a message naming
 both units; so is a unit without a number (`"m"`, `"m/s"`: pint would read it as 1 of the unit)
-and a number too large for a float.
+and a number too large for a float. pint counts a radian as 1, so a frequency (`"10 Hz"`) would
+pass for an angular velocity of 10 rad/s rather than 2π·10: a unit with an angle (`rad/s`) takes
+only a quantity with an angle (`rad/s`, `deg/s`, `turn/s`, `rpm`) or a plain number.
 """
 
 from __future__ import annotations
@@ -29,6 +31,11 @@ def _registry():
 
 #: A quantity's leading number (what pint reads as its magnitude): a decimal or an exponent form.
 _LEADING_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _angle_power(quantity) -> float:
+    """The power of the radian in `quantity`'s root units (0 for `Hz`, 1 for `rpm` or `rad/s`)."""
+    return dict(quantity.to_root_units().units._units).get("radian", 0)
 
 
 def to_si(text: str, unit: str) -> float:
@@ -68,6 +75,15 @@ def to_si(text: str, unit: str) -> float:
             f"{text!r} has the wrong dimension: expected {unit} "
             f"(got {quantity.units:~} = {quantity.dimensionality})"
         ) from None
+    wanted, given = _angle_power(ureg.Quantity(1, target)), _angle_power(quantity)
+    if wanted and not given:
+        raise ValueError(
+            f"{text!r} has no angle unit: {unit} takes one (rad/s, deg/s, turn/s, rpm) or a plain "
+            f"number in {unit}; pint counts a radian as 1, so it would read a frequency f in Hz "
+            "as f rad/s, where the angular velocity is 2*pi*f rad/s"
+        )
+    if given != wanted:
+        raise ValueError(f"{text!r} has an angle unit: expected {unit}")
     if not math.isfinite(value):
         raise ValueError(f"{text!r} is not a finite number")
     return value

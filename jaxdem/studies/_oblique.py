@@ -318,11 +318,7 @@ def oblique_impact_components(
         dref = jnp.ones_like(d_star) if a_ref is None else a_ref**2 / (r * d_star)
         dtype = jnp.result_type(vn, d_star, w)
         energy = mass * vn**2
-        adhesion = {0: 0.0 * w, 1: 2.0, 2: 4.0}[normal_law] * math.pi * w * r * d_star / energy
-        # JKR's length D = (2 pi w / E*)^(2/3) R^(1/3) over delta*; 1 for the other laws.
-        lam = jnp.ones_like(d_star)
-        if normal_law == 2:
-            lam = (2.0 * math.pi * w / e_star) ** (2.0 / 3.0) * r ** (1.0 / 3.0) / d_star
+        adhesion, lam = _adhesion(normal_law, w, r, e_star, d_star, energy, dtype)
         p = ObliqueCoefficients(
             *(
                 jnp.asarray(x, dtype)
@@ -351,6 +347,20 @@ def oblique_impact_components(
         end = solve_oblique(q) if solver == "diffrax" else solve_oblique_gear(q, steps_per_contact)
         out = _outcome(end, p, vn, tangential_velocity, omega0, r, mass, d_star, vn_in)
         return _marked(ok, out, conditions)
+
+
+def _adhesion(law: int, w, r, e_star, d_star, energy, dtype) -> tuple[Array, Array]:
+    r"""The adhesion $2\pi wR\delta^*/(mV_n^2)$ (DMT) or $4\pi wR\delta^*/(mV_n^2)$ (JKR; 0
+    without adhesion) and JKR's length $D = (2\pi w/E^*)^{2/3}R^{1/3}$ over $\delta^*$ (1 for
+    the other laws), in the solver's units; refuses a kinetic energy $mV_n^2$ that the float
+    cannot hold with its precision (the energies would underflow to 0)."""
+    least = float(jnp.finfo(dtype).tiny / jnp.finfo(dtype).eps)
+    _check("the kinetic energy m V_n^2 of normal_velocity", energy, lambda e: e >= least,
+           f">= {least:.3g} J in {jnp.dtype(dtype).name} (the energies underflow below it)")  # fmt: skip
+    adhesion = {0: 0.0 * w, 1: 2.0, 2: 4.0}[law] * math.pi * w * r * d_star / energy
+    if law != 2:
+        return adhesion, jnp.ones_like(d_star)
+    return adhesion, (2.0 * math.pi * w / e_star) ** (2.0 / 3.0) * r ** (1.0 / 3.0) / d_star
 
 
 def _tail_depth(model: str, separation: Any, cutoff: Any, w: Array, r: Array) -> Array | None:
