@@ -376,12 +376,16 @@ ADHESIVE_SPHERE = ["--v0", "0.002", "--angle", "30", "--friction", "0.3", "--alp
 def test_two_spheres_with_a_flat_keep_the_normal_laws_options(capsys, law, without):
     """A flat as sphere 2 is the wall with the normal law's options too, JKR's break at the
     pull-off force and DMT's van der Waals tail, each of which changes the rebound: the pair
-    solves what the wall solves."""
+    solves what the wall solves. Tabor's parameter (R w^2/(E*^2 z0^3))^(1/3) = 6.1 is in JKR's
+    range (>= 5), out of DMT's (<= 0.1): the DMT impacts say so, as the head-on impact does."""
     wall = ["impact", *ADHESIVE_SPHERE, "--r-eff", "2.5e-3", "--mass-factor", "1"]
     flat = ["impact", *ADHESIVE_SPHERE, "--radius-1", "2.5e-3", "--radius-2", "inf"]
-    (c1, w, _), (c2, p, _) = run(capsys, [*wall, *law]), run(capsys, [*flat, *law])
+    (c1, w, err), (c2, p, _) = run(capsys, [*wall, *law]), run(capsys, [*flat, *law])
     c3, plain, _ = run(capsys, [*wall, *without])
     assert c1 == c2 == c3 == 0 and w["status"] == p["status"] == plain["status"] == "detached"
+    e_star = 1.0 / (1.0 - 0.23**2) * 380e9
+    mu = (2.5e-3 / (e_star**2 * 4e-10**3)) ** (1.0 / 3.0)
+    assert (f"note: Tabor's parameter is {mu:.3g}" in err) == (law[1] == "dmt"), err
     for key in ("normal_restitution", "tangential_restitution", "angular_velocity"):
         assert p[key] == pytest.approx(w[key], rel=1e-12), key
     assert abs(w["normal_restitution"] - plain["normal_restitution"]) > 1e-3

@@ -134,7 +134,7 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
     sig = None if sigma is None else np.asarray(sigma)[order]
     from ..studies import fit_friction
 
-    pair_note(args.command, params)
+    pair_note(args.command, params, args)
     if kwargs.get("model", "elastic") != "elastic":  # an adhesive law may capture
         _check_rebounds(args, a, start, kwargs)
     fit = fit_friction(a, e, speed=args.v0, start=start, sigma=sig, fit=names, **kwargs)
