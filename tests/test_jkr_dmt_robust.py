@@ -48,6 +48,7 @@ from jaxdem.contact._jkr import (
     jkr_units,
     overdamped_factor,
 )
+from jaxdem.integrate import turning_point
 
 LANES = 16
 AF = "ammonium-fluorescein-silicon"
@@ -147,7 +148,8 @@ def _outward_flight(delta, speed, alpha, delta_end):
 
 def _turning_point(force, damping, speed):
     """Where a particle entering contact (overlap 0, moving in at `speed`) first turns, or the
-    deepest it creeps to if it never turns, by scipy's Radau (internal units, m = 1)."""
+    deepest it has crept to by t = 1e4 if it has not turned, by scipy's Radau (internal units,
+    m = 1); and whether it turned."""
 
     def rhs(t, y):
         return [y[1], -force(y[0]) - damping(y[0]) * y[1]]
@@ -157,32 +159,45 @@ def _turning_point(force, damping, speed):
 
     turned.terminal, turned.direction = True, -1
     sol = solve_ivp(rhs, (0, 1e4), [0.0, speed], "Radau", events=turned, rtol=1e-11, atol=1e-13)
-    return sol.y_events[0][0][0] if len(sol.t_events[0]) else sol.y[0].max()
+    turned = len(sol.t_events[0]) > 0
+    return (sol.y_events[0][0][0] if turned else sol.y[0].max()), turned
 
 
-def test_stuck_before_turning_the_overlap_bound_holds_and_tightens_with_damping():
-    r"""Stuck while loading, `max_overlap` is a bound on the turning point (`extent`): for JKR
-    and DMT (internal units, from contact at $\dot\delta = v$) it lies above the turning point
-    of an independent integration (or the depth it creeps to), at most at the undamped energy
-    bound, and within twice the truth at $\alpha_d \ge 40$ (measured: 1.6 at 40, 1.06 at 1e3,
-    where the energy bound alone is up to 34 times the truth)."""
+def test_stuck_before_turning_the_turning_point_is_found_within_the_bound():
+    r"""Stuck while loading, the impact's largest overlap lies ahead: `turning_point` finds it,
+    within the law's bound `extent`. For JKR and DMT (internal units, from contact at
+    $\dot\delta = v$), against an independent integration in time (scipy's Radau): the turn
+    within 2e-6 (measured: 4e-7), and a particle that never turns creeps to the equilibrium
+    $F = 0$ ($u^3 = 3/2$, $\delta^{3/2} = f_a$), which the integration approaches from below.
+    The bound lies above the truth, at most at the undamped energy bound, and within twice the
+    truth at $\alpha_d \ge 40$ (measured: 1.6 at 40, 1.06 at 1e3, where the energy bound
+    alone is up to 34 times the truth)."""
     dmt, jkr = MODELS["dmt"], MODELS["jkr"]
     f_a = 3.0  # DMT adhesion in units of K z0^{3/2}
 
     def jkr_u(d):
         return np.roots([1.0, 0.0, 0.0, -1.0, -d]).real.max()
 
+    u_eq = 1.5 ** (1.0 / 3.0)
     laws = {
         "jkr": (
             jkr,
             lambda d: (2 / 3) * jkr_u(d) ** 6 - jkr_u(d) ** 3,
             lambda d: math.sqrt(2 / 3) * jkr_u(d),
+            u_eq**4 - u_eq,
         ),
-        "dmt": (dmt, lambda d: max(d, 0) ** 1.5 - f_a, lambda d: max(d, 0) ** 0.25),
-    }
-    for name, (model, force, g) in laws.items():
-        extent = jax.jit(model.extent)  # one program for the 24 calls (op by op is slow)
-        for alpha in (0.5, 2.3, 40.0, 1e3):
+        "dmt": (
+            dmt, lambda d: max(d, 0) ** 1.5 - f_a, lambda d: max(d, 0) ** 0.25, f_a ** (2 / 3)
+        ),
+    }  # fmt: skip
+    for name, (model, force, g, equilibrium) in laws.items():
+        extent = jax.jit(model.extent)  # one program for the 30 calls (op by op is slow)
+
+        @jax.jit
+        def turn(phase, x, v, memory, coeffs, bound, model=model):
+            return turning_point(model, phase, x, v, memory, coeffs, bound)
+
+        for alpha in (0.0, 0.5, 2.3, 40.0, 1e3):
             for speed in (0.3, 3.0, 30.0):
                 if name == "jkr":
                     coeffs = JKRCoefficients(jnp.asarray(alpha))
@@ -194,10 +209,16 @@ def test_stuck_before_turning_the_overlap_bound_holds_and_tightens_with_damping(
                 args = (phase, zero, jnp.asarray(speed), zero, coeffs, jnp.asarray(True))
                 bound = float(extent(*args))
                 undamped = float(extent(*args[:4], coeffs._replace(alpha_d=zero), args[5]))
-                truth = _turning_point(force, lambda d, a=alpha, g=g: a * g(d), speed)
+                truth, turned = _turning_point(force, lambda d, a=alpha, g=g: a * g(d), speed)
                 assert truth * (1 - 1e-7) <= bound <= undamped * (1 + 1e-12), (name, alpha, speed)
                 if alpha >= 40:
                     assert bound <= 2 * truth + 1e-9, (name, alpha, speed, bound, truth)
+                found = float(turn(*args[:4], coeffs, jnp.asarray(bound)))
+                if turned:
+                    assert found == pytest.approx(truth, rel=2e-6), (name, alpha, speed)
+                else:
+                    assert truth <= equilibrium * (1 + 1e-9), (name, alpha, speed)
+                    assert found == pytest.approx(equilibrium, rel=1e-9), (name, alpha, speed)
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import si_constants
 
 import jaxdem
 from jaxdem import Invalid
@@ -38,17 +39,42 @@ def test_strong_damping_is_decided_as_the_reference_decides(strongly_damped):
     assert not stuck[(a == 0.2) & (v == 1.0)].any() and stuck[a == 40.0].all()
 
 
-def test_an_impact_stuck_before_it_turns_reports_a_bound_on_its_largest_overlap(strongly_damped):
-    """Both solvers decide where the stuck criterion crosses zero, so they report the same
-    `max_overlap`: for an impact stuck before it turned, the energy bound on its turning point
-    (`reachable_overlap`; the escape bound behind it is checked against an independent
-    integration in `test_contact.py`)."""
+def test_an_impact_stuck_before_it_turns_reports_its_largest_overlap(strongly_damped):
+    """An impact stuck before it turned reports as `max_overlap` the turning point it goes on
+    to, or the equilibrium a creeping one approaches (`jaxdem.integrate.turning_point`), on both
+    solvers: against scipy's Radau integrating the whole impact in time, from the range's
+    edge (the jump-in ramp of eq. 10, then F_h0 + K h^(3/2) + Tsuji), to its turn; a particle
+    that has not turned by then creeps to K h^(3/2) = |F_h0| (the law's bound was up to 39 %
+    above)."""
+    from scipy.integrate import solve_ivp
+
     a, v, gear, ref = strongly_damped
     stuck = np.asarray(gear.stuck)
     assert stuck.sum() >= 4
-    np.testing.assert_allclose(
-        np.asarray(gear.max_overlap)[stuck], np.asarray(ref.max_overlap)[stuck], rtol=1e-6
-    )
+    for i in np.flatnonzero(stuck):
+        c = si_constants(jaxdem.limestone(alpha_d=a[i]))
+        m, k, f_h0, sep = c["m"], c["K"], c["f_h0"], abs(c["a"])
+        damping = a[i] * np.sqrt(m * k)
+
+        def rhs(t, y, m=m, k=k, f_h0=f_h0, sep=sep, damping=damping):
+            h, hdot = y
+            if h < 0:  # the range: the attraction rises linearly to F_h0 at contact
+                return [hdot, -f_h0 * (1.0 + h / sep) / m]
+            return [hdot, -(f_h0 + k * h**1.5 + damping * h**0.25 * hdot) / m]
+
+        turned = lambda t, y: y[1]  # noqa: E731
+        turned.terminal, turned.direction = True, -1
+        t_scale = (m / k) ** 0.4 * v[i] ** -0.2
+        sol = solve_ivp(rhs, (0, 10 * t_scale), [-sep, v[i]], "Radau", events=turned,
+                        rtol=1e-11, atol=1e-30)  # fmt: skip
+        equilibrium = (abs(f_h0) / k) ** (2.0 / 3.0)
+        if len(sol.t_events[0]):
+            truth = sol.y_events[0][0][0]
+        else:
+            assert sol.y[0].max() <= equilibrium
+            truth = equilibrium
+        for out in (gear, ref):
+            assert float(out.max_overlap[i]) == pytest.approx(truth, rel=1e-7), (a[i], v[i])
 
 
 def test_a_very_slow_adhesive_impact_is_marked_ill_conditioned():

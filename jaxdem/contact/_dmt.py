@@ -295,6 +295,9 @@ class DMTModel(ContactModel):
             tail = 0.0 * x
         return jnp.select([phase == RANGE, phase == APART], [tail, 0.0 * x], contact)
 
+    def loading(self, phase, memory):
+        return phase == LOADING
+
     def extent(self, phase, x, v, memory, coeffs, stuck):
         r"""The largest overlap; stuck while loading, a bound on the turning point: the smaller of
         where the energy runs out (Newton) and where the damping stops it: $\Phi = \dot\delta +

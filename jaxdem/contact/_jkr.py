@@ -372,6 +372,9 @@ class JKRModel(ContactModel):
         """$U(\\delta)$ in contact; 0 once apart (the snap-off work is the hysteresis loss)."""
         return jnp.where(phase == APART, 0.0, jkr_potential(contact_radius(x)))
 
+    def loading(self, phase, memory):
+        return phase == LOADING
+
     def extent(self, phase, x, v, memory, coeffs, stuck):
         r"""The largest overlap; stuck while still loading, a bound on the turning point: the
         smaller of where the energy runs out, $U(\delta_{max}) = \tfrac12 m\dot\delta^2 +

@@ -218,8 +218,23 @@ class ContactModel(abc.ABC):
         return x
 
     def extent(self, phase, x, v, memory, coeffs, stuck) -> Array:
-        """The largest overlap of the impact; by default the overlap at the end."""
+        """The largest overlap of the impact; by default the overlap at the end. Where the
+        impact is stuck while `loading`, an upper bound on its turning point (the end of the
+        interval `jaxdem.integrate.turning_point` searches)."""
         return jnp.maximum(self.overlap(x, memory), 0.0)
+
+    def loading(self, phase, memory) -> Array:
+        """Whether `phase` is a loading phase, moving in before a turning point: an impact
+        found stuck there has not reached its largest overlap yet, which
+        `jaxdem.integrate.turning_point` then finds ahead, below `extent` (False by default:
+        the overlap at the end is the largest)."""
+        return jnp.zeros(jnp.shape(phase), dtype=bool)
+
+    def continue_loading(self, phase, x, memory, coeffs) -> tuple[Array, Any, Array]:
+        """(phase, memory, x_change) of a contact that has gone on loading from `phase` and
+        `memory` to the state `x`: the events on the way applied (the yield point), and the
+        state where the law changes (inf if nowhere). By default nothing changes."""
+        return phase, memory, jnp.full_like(x, jnp.inf)
 
     def detachment_overlap(self, memory) -> Array:
         """$h_A$, where the contact opens again after plastic deformation (0 by default)."""

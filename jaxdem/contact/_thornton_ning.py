@@ -406,6 +406,17 @@ class ThorntonNingModel(ContactModel):
         _, _, u_unload = self._unloading(x, memory, c)
         return jnp.select([phase == UNLOADING, phase == APART], [u_unload, 0.0 * x], u_load)
 
+    def loading(self, phase, memory: TNHistory):
+        return (phase == LOADING) | ((phase == PLASTIC) & (memory.x_max == 0))
+
+    def continue_loading(self, phase, x, memory: TNHistory, c: TNCoefficients):
+        """Loading on past the yield point: plastic, as `jump` does."""
+        at = c.x_y - memory.x_o
+        yields = (phase == LOADING) & (x >= at)
+        yielded = jnp.where(yields, jnp.ones_like(memory.yielded), memory.yielded)
+        change = jnp.where(phase == LOADING, at, jnp.inf)
+        return jnp.where(yields, PLASTIC, phase), memory._replace(yielded=yielded), change
+
     def extent(self, phase, x, v, memory: TNHistory, c: TNCoefficients, stuck):
         """The largest overlap. Stuck before a turning point (loading, elastically or
         plastically): where the energy runs out on the loading curve (bisection from a bracket

@@ -330,10 +330,24 @@ class TomasModel(ContactModel):
     def overlap(self, s, memory: ContactHistory):
         return s + memory.h_a
 
+    def loading(self, phase, memory: ContactHistory):
+        return (phase == LOADING) | (phase == YIELDING)
+
+    def continue_loading(self, phase, s, memory: ContactHistory, law: ContactLaw):
+        """Loading on past the yield point $h_Y$ (the plastic model): yielding, as `jump` does."""
+        if not self.plastic:
+            return phase, memory, jnp.full_like(s, jnp.inf)
+        at = law.yield_overlap - memory.h_a
+        yields = (phase == LOADING) & (s >= at)
+        yielded = jnp.where(yields, jnp.ones_like(memory.yielded), memory.yielded)
+        change = jnp.where(phase == LOADING, at, jnp.inf)
+        return jnp.where(yields, YIELDING, phase), memory._replace(yielded=yielded), change
+
     def extent(self, phase, s, v, memory: ContactHistory, law: ContactLaw, stuck):
         """The largest overlap. Stuck before its turning point, the impact has not reached it
         yet: a bound on it, the smaller of the energy bound (`jaxdem.contact.reachable_overlap`)
-        and the damping bound (`jaxdem.contact.damped_reach`; docs/model.md §3)."""
+        and the damping bound (`jaxdem.contact.damped_reach`; docs/model.md §3), within which
+        `jaxdem.integrate.turning_point` finds it."""
         h = s + memory.h_a
         loading = (phase == LOADING) | (phase == YIELDING)
         reachable = jnp.minimum(

@@ -7,7 +7,9 @@ the same system, and the adapter that makes a contact model such a system.
 - `ImpactSystem(model)` and `setup(model, params, v0, steps)`, which returns the system, its
   `ImpactArgs` (the coefficients and the step count, traced), the SI `Scales` and the start of
   one impact;
-- `HybridSystem`, the protocol both integrators integrate.
+- `HybridSystem`, the protocol both integrators integrate;
+- `turning_point(model, phase, x, v, memory, coeffs, x_end)`, where a contact found stuck while
+  still loading turns (or the equilibrium it creeps to): `Outcome.max_overlap` of such an impact.
 """
 
 from ..contact import Scales as Scales
@@ -36,6 +38,7 @@ from ._system import Status as Status
 from ._system import reference_options as reference_options
 from ._system import reference_solve as reference_solve
 from ._system import setup as setup
+from ._turn import turning_point as turning_point
 
 __all__ = [name for name in dir() if not name.startswith("_")] + [
     "ReferenceOptions",

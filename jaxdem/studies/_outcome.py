@@ -14,7 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._params import Params
-from ..integrate import STATUS_NAMES, ImpactSystem, Status  # noqa: F401 (STATUS_NAMES: re-exported)
+from ..integrate import (  # noqa: F401 (STATUS_NAMES: re-exported)
+    STATUS_NAMES,
+    ImpactSystem,
+    Status,
+    turning_point,
+)
 
 if TYPE_CHECKING:
     from ._lane_solve import ImpactConfig
@@ -76,8 +81,9 @@ class Outcome(NamedTuple):
     - `stuck`: bool, `status == STUCK`.
     - `restitution` $e = -\dot h_{out}/v_0$ if detached, 0 if stuck, NaN if undecided.
     - `max_overlap` $h_{max}$ (m): the largest overlap; for an impact found stuck before its
-      turning point, a bound on the largest it can still reach (`ContactModel.extent`: for
-      Tomas' laws the smaller of `jaxdem.contact.reachable_overlap` and `damped_reach`).
+      turning point, the turning point it goes on to (or the equilibrium a strongly damped
+      contact creeps to), integrated on along the loading curve from the stuck state
+      (`jaxdem.integrate.turning_point`, within the law's bound `ContactModel.extent`).
     - `detachment_overlap` $h_A$ (m); `yielded` (bool).
     - `contact_time` (s): total time with the surfaces touching ($h > h_A$).
     - `energy_damping` (J): $\int F_{diss}\dot h\,dt$, the work of Tsuji damping.
@@ -168,7 +174,7 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
     u_end = model.curve_potential(sol.phase, sol.x, memory, law)
     escape = system.escape_energy(sol.phase, sol.x, sol.v, memory, args)
     escape = jnp.where(detached, 0.5 * mass * sol.v**2, escape)
-    max_overlap = model.extent(sol.phase, sol.x, sol.v, memory, law, stuck) * scales.length
+    max_overlap = _max_overlap(model, sol, law, stuck) * scales.length
     out = dict(
         status=status.astype(v.dtype),
         restitution=e,
@@ -209,6 +215,19 @@ def _outcome(config: ImpactConfig, params: Params, args, scales, v, sol) -> dict
         out["hdot"] = sol.vs * scales.velocity
         out["force"] = sol.observed[:, 1] * scales.force
     return out
+
+
+def _max_overlap(model, sol, law, stuck: Array) -> Array:
+    """The largest overlap (internal units): for an impact found stuck while loading, the
+    turning point ahead (`turning_point`, within the law's bound `ContactModel.extent`)."""
+    memory = sol.memory
+    bound = model.extent(sol.phase, sol.x, sol.v, memory, law, stuck)
+    loading = stuck & model.loading(sol.phase, memory)
+    # (the bound and the overlap are one shift of the state apart: x_end is the bound's state)
+    room = jnp.where(loading, bound - model.overlap(sol.x, memory), 0.0)
+    v = jnp.where(loading, sol.v, 0.0)
+    turn = turning_point(model, sol.phase, sol.x, v, memory, law, sol.x + room)
+    return jnp.where(loading, model.overlap(turn, memory), bound)
 
 
 def _energy_residual(params: Params, kinetic_in: Array, out: dict[str, Array]) -> Array:
