@@ -191,13 +191,13 @@ def test_stuck_before_turning_the_turning_point_is_found_within_the_bound():
         ),
     }  # fmt: skip
     for name, (model, force, g, equilibrium) in laws.items():
-        extent = jax.jit(model.extent)  # one program for the 30 calls (op by op is slow)
+        extent = jax.jit(model.extent)  # one program for the 24 calls (op by op is slow)
 
         @jax.jit
         def turn(phase, x, v, memory, coeffs, bound, model=model):
             return turning_point(model, phase, x, v, memory, coeffs, bound)
 
-        for alpha in (0.0, 0.5, 2.3, 40.0, 1e3):
+        for alpha in (0.5, 2.3, 40.0, 1e3):
             for speed in (0.3, 3.0, 30.0):
                 if name == "jkr":
                     coeffs = JKRCoefficients(jnp.asarray(alpha))

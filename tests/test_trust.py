@@ -75,6 +75,13 @@ def test_an_impact_stuck_before_it_turns_reports_its_largest_overlap(strongly_da
             truth = equilibrium
         for out in (gear, ref):
             assert float(out.max_overlap[i]) == pytest.approx(truth, rel=1e-7), (a[i], v[i])
+        # float32 (the continuation's tolerance no tighter than its rounding): within 1e-4.
+        with jax.enable_x64(False):
+            single = jaxdem.impact(
+                jaxdem.limestone(alpha_d=jnp.float32(a[i])), jnp.float32(v[i]), "elastic"
+            )
+        assert single.max_overlap.dtype == jnp.float32 and bool(single.stuck)
+        assert float(single.max_overlap) == pytest.approx(truth, rel=1e-4), (a[i], v[i])
 
 
 def test_a_very_slow_adhesive_impact_is_marked_ill_conditioned():

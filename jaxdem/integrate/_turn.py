@@ -161,7 +161,9 @@ def _march(model: Any, phase, x, v, memory, coeffs, x_end, early: bool) -> Array
     # The absolute tolerance on E: TOLERANCE of its scale, the kinetic energy and the work of
     # the force at the start over the interval.
     f0 = forces(0.0 * span, 0.0 * span)[0]
-    tol = TOLERANCE * (e0 + jnp.abs(f0) * span / mass)
+    # (in float32 no tighter than its rounding allows: 64 eps, 8e-6)
+    least = max(TOLERANCE, 64.0 * float(jnp.finfo(jnp.result_type(e0, span)).eps))
+    tol = least * (e0 + jnp.abs(f0) * span / mass)
     coarse = 1.0 / STEPS
 
     def body(carry):
