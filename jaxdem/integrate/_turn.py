@@ -11,23 +11,26 @@ $$\frac{dE}{dx} = -\frac{F_{cons}(x) + F_{diss}\big(x, \sqrt{2E}\big)}{m},$$
 finite everywhere; the turn is its first zero, which lies where $F_{cons} \ge 0$ (short of
 that the attraction still pulls the particle in, and $dE/dx > 0$ at $E = 0$). The march:
 
-- RK4 in $w$, $x = x_0 + (x_{end} - x_0)w^2$ (graded towards the start, where Tsuji's
-  $x^{1/4}$ is singular if the contact has just begun), from the stuck state to the law's
-  bound on the turn $x_{end}$ (`ContactModel.extent`), its steps chosen by step doubling to
-  `TOLERANCE` of the scale of $E$, never across the point where the law changes
+- Dormand & Prince's 5(4) steps in $w$, $x = x_0 + (x_{end} - x_0)w^2$ (graded towards the
+  start, where Tsuji's $x^{1/4}$ is singular if the contact has just begun), from the stuck
+  state to the law's bound on the turn $x_{end}$ (`ContactModel.extent`), their length chosen
+  by the pair's error estimate to `TOLERANCE` of the scale of $E$ (no tighter than the
+  float's rounding allows), never across the point where the law changes
   (`ContactModel.continue_loading`: the yield point, where the printed yield law's force
   jumps);
-- a step through the zero of $E$ is not taken but divided by `REFINE`, and the zero is the
-  chord's within the last step (E is linear in $x$ near an ordinary turn);
+- a step through the zero of $E$ is not taken but divided by `REFINE`; the zero is the Newton
+  step $E/(-dE/dw)$ from the step's start, where $E > 0$ (E is linear in $x$ near an ordinary
+  turn), and the march ends once the step is below `PRECISION`;
 - a particle still pulled in whose speed the damping relaxes over a small part of a step
-  (`CREEP`) creeps: $E$ is then slaved to $(F_{cons}/c)^2/2$ and falls to 0 with it at the
-  first zero of $F_{cons}$ ahead, the equilibrium, which it approaches in time without ever
-  turning (the supremum of its overlap); the march goes on along $F_{cons}$'s sign.
+  (`CREEP`), with damping and pull in balance, creeps: $E$ is then slaved to
+  $(F_{cons}/c)^2/2$ and falls to 0 with it at the first zero of $F_{cons}$ ahead, the
+  equilibrium, which it approaches in time without ever turning (the supremum of its
+  overlap); the march goes on along $F_{cons}$'s sign, its zero located by the chord.
 
-Against an independent integration (scipy's Radau; `tests/test_jkr_dmt_robust.py`): within
-1e-6 where the particle turns, within 5e-4 where a particle just taken to creep still has the
-inertia to pass its equilibrium a little. Units: the law's own (internal) ones; fixed
-iterations (`ITERATIONS`), differentiable, for one lane or lanes of one shape.
+Against an independent integration in time (scipy's Radau; `tests/test_jkr_dmt_robust.py`):
+within 4e-7 where the particle turns, at the equilibrium where it creeps. Units: the law's own
+(internal) ones; at most `ITERATIONS` steps, a while loop that ends when every lane has its
+turn; differentiable in both modes (`_turning_point_jvp`), for one lane or lanes of one shape.
 """
 
 from __future__ import annotations
@@ -40,14 +43,14 @@ import jax.numpy as jnp
 
 Array = jax.Array
 
-#: RK4 steps across the interval from the stuck state to the bound, before any refinement.
+#: The longest step: this many across the interval from the stuck state to the bound.
 STEPS = 16
 #: The factor by which a step that overshoots its zero is divided.
 REFINE = 8.0
 #: The relaxation of the speed within a step (the step over the damping's relaxation length)
 #: beyond which a particle still pulled in is taken to creep.
 CREEP = 16.0
-#: The error allowed in a step, relative to the scale of E on the interval (step doubling).
+#: The error allowed in a step, relative to the scale of E on the interval.
 TOLERANCE = 1e-8
 #: The step (in w) within which a turn is located: the march ends there.
 PRECISION = 1e-6
@@ -56,8 +59,8 @@ ITERATIONS = 128
 
 
 #: Dormand & Prince's 5(4) pair (1980): the stages' coefficients (row 7: the order-5 weights,
-#: whose last stage is the next step's first), the nodes, and the order-5 minus order-4
-#: weights (the error estimate).
+#: the last stage at the step's end), the nodes, and the order-5 minus order-4 weights (the
+#: error estimate).
 _DP_A = (
     (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
     (1 / 5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
