@@ -117,8 +117,8 @@ SLOW = {
     # checked by the default run where named. d v_cs/d(parameters) against central
     # differences (~43 s); JKR's v_cs and its gradient: test_adhesive_laws
     "test_gradient_of_the_critical_sticking_velocity_matches_central_differences",
-    # calibrate's exact inverse without adhesion (~36 s); calibrate with adhesion reproduces
-    # its target: test_calibrated_damping_with_adhesion_reproduces_the_target
+    # calibrate's exact inverse without adhesion (~36 s); calibrate's exact inverse on a
+    # registered law: test_contact_model.py::test_sweep_vcs_and_calibration_paths
     "test_calibrated_damping_is_the_exact_inverse_without_adhesion",
     # the three-parameter curve fit (~35 s); the fit of known parameters from the command
     # line: test_io.py::test_fit_recovers_known_parameters
@@ -155,6 +155,14 @@ SLOW = {
     "test_command_line_refuses_data_the_law_captures",
     # JKR's force criterion at normal incidence: its displacement criterion is the default run's
     "test_normal_incidence_is_the_head_on_impact[jkr-force]",
+    # The suite's time again (a clean clone at 658 s, with the turning point of stuck impacts):
+    # the curve fit's standard errors covering the truth under 1 % noise (~32 s), its own;
+    # calibrate with adhesion reproducing its target (~27 s): calibrate's inverse, exact, on a
+    # registered law: test_contact_model.py::test_sweep_vcs_and_calibration_paths; the v_cs run
+    # resumed after a kill (~14 s): the same chunk store (`io.run_chunks`) resumed: [sweep]
+    "test_curve_fit_uncertainty_covers_the_truth_with_1_percent_noise",
+    "test_calibrated_damping_with_adhesion_reproduces_the_target",
+    "test_killed_run_resumes_from_its_chunks[vcs]",
 }
 
 
