@@ -320,9 +320,9 @@ def oblique_setup(args: argparse.Namespace):
     return params, kwargs, settings
 
 
-def pair_note(command: str, params, args: argparse.Namespace | None = None) -> None:
-    """A note on stderr where the material is a pair (`mass_factor != 1`): what the sphere on
-    a flat stands for (called once every check has passed, just before the solve); with the
+def oblique_notes(command: str, params, args: argparse.Namespace | None = None) -> None:
+    """The oblique impact's notes on stderr. Where the material is a pair (`mass_factor != 1`):
+    what the sphere on a flat stands for (called once every check has passed, just before the solve); with the
     `args` of one set of parameters (not a sweep's ranges), the Tabor note of `jaxdem impact`
     too, where the normal law is adhesive and Tabor's parameter is outside its range."""
     if args is not None:
@@ -410,7 +410,7 @@ def run_oblique_impact(args: argparse.Namespace) -> int:
     angle = 0.0 if args.angle is None else args.angle
     from ..studies import oblique_impact
 
-    pair_note(args.command, params, args)
+    oblique_notes(args.command, params, args)
     out = oblique_impact(args.v0, angle, args.friction, **kwargs)
     valid, reasons = validity(out, kwargs["radius"])
     invalid = [name for name, flag in reasons.items() if bool(flag)]

@@ -107,7 +107,7 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
     `--json`); exit status 1 where the fit did not converge."""
     import numpy as np
 
-    from ._oblique import oblique_setup, pair_note
+    from ._oblique import oblique_notes, oblique_setup
 
     names = tuple(n.strip() for n in (args.fit or "friction").split(",") if n.strip())
     if sorted(names) not in (["friction"], ["friction", "stiffness_ratio"]):
@@ -134,7 +134,7 @@ def run_oblique_fit(args: argparse.Namespace) -> int:
     sig = None if sigma is None else np.asarray(sigma)[order]
     from ..studies import fit_friction
 
-    pair_note(args.command, params, args)
+    oblique_notes(args.command, params, args)
     if kwargs.get("model", "elastic") != "elastic":  # an adhesive law may capture
         _check_rebounds(args, a, start, kwargs)
     fit = fit_friction(a, e, speed=args.v0, start=start, sigma=sig, fit=names, **kwargs)

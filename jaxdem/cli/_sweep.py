@@ -42,8 +42,8 @@ from ._oblique import (
     add_oblique_arguments,
     check_angles,
     is_oblique,
+    oblique_notes,
     oblique_setup,
-    pair_note,
     validity,
 )
 from ._oblique_pair import (
@@ -373,7 +373,7 @@ def _oblique_table(args, axes, params, kwargs, settings):
         }
         settings = settings | pair_settings
     else:
-        pair_note(args.command, params)
+        oblique_notes(args.command, params)
         radius = kwargs["radius"]
         kwargs = kwargs | {"omega0": cols["omega0"]}
         out = oblique_impact(cols["v0"], cols["angle"], cols["friction"], **kwargs)

@@ -257,6 +257,16 @@ class ContactModel(abc.ABC):
         return jnp.ones((), dtype=bool)
 
 
+def yield_when_loaded(phase, x, memory, at, loading: int, yielding: int):
+    """`ContactModel.continue_loading` of a law that yields at the state `at` while `loading`:
+    past it the phase is `yielding` and `memory.yielded` set, as the law's yield event sets
+    them; the change lies at `at` in the loading phase (inf in any other)."""
+    yields = (phase == loading) & (x >= at)
+    yielded = jnp.where(yields, jnp.ones_like(memory.yielded), memory.yielded)
+    change = jnp.where(phase == loading, at, jnp.inf)
+    return jnp.where(yields, yielding, phase), memory._replace(yielded=yielded), change
+
+
 # ----------------------------------------------------------------------------------------------
 # The registry: `--model NAME` for every path.
 

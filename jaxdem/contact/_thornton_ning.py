@@ -82,7 +82,7 @@ import numpy as np
 from .._params import HERTZ_TIME_FACTOR, Params, concrete, restitution_from_damping, show_value
 from ._dmt import _power
 from ._jkr import DETACHMENTS, U_END, jkr_overlap
-from ._model import ELASTIC_READS, ContactModel, register_model
+from ._model import ELASTIC_READS, ContactModel, register_model, yield_when_loaded
 from ._thornton_ning_curves import (
     TNCoefficients,
     TNHistory,
@@ -411,11 +411,7 @@ class ThorntonNingModel(ContactModel):
 
     def continue_loading(self, phase, x, memory: TNHistory, c: TNCoefficients):
         """Loading on past the yield point: plastic, as `jump` does."""
-        at = c.x_y - memory.x_o
-        yields = (phase == LOADING) & (x >= at)
-        yielded = jnp.where(yields, jnp.ones_like(memory.yielded), memory.yielded)
-        change = jnp.where(phase == LOADING, at, jnp.inf)
-        return jnp.where(yields, PLASTIC, phase), memory._replace(yielded=yielded), change
+        return yield_when_loaded(phase, x, memory, c.x_y - memory.x_o, LOADING, PLASTIC)
 
     def extent(self, phase, x, v, memory: TNHistory, c: TNCoefficients, stuck):
         """The largest overlap. Stuck before a turning point (loading, elastically or

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from .._params import Params, hertz_time
-from ._model import ELASTIC_READS, ContactModel, Scales, register_model
+from ._model import ELASTIC_READS, ContactModel, Scales, register_model, yield_when_loaded
 from ._tomas_energy import (
     damped_reach,
     loading_escape_bound,
@@ -338,10 +338,7 @@ class TomasModel(ContactModel):
         if not self.plastic:
             return phase, memory, jnp.full_like(s, jnp.inf)
         at = law.yield_overlap - memory.h_a
-        yields = (phase == LOADING) & (s >= at)
-        yielded = jnp.where(yields, jnp.ones_like(memory.yielded), memory.yielded)
-        change = jnp.where(phase == LOADING, at, jnp.inf)
-        return jnp.where(yields, YIELDING, phase), memory._replace(yielded=yielded), change
+        return yield_when_loaded(phase, s, memory, at, LOADING, YIELDING)
 
     def extent(self, phase, s, v, memory: ContactHistory, law: ContactLaw, stuck):
         """The largest overlap. Stuck before its turning point, the impact has not reached it
